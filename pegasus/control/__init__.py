@@ -1,0 +1,1 @@
+"""Controllers: the sliding mode with H-infinity attenuator, its synthesis, baselines."""

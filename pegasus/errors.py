@@ -1,0 +1,83 @@
+"""Typed exceptions of pegasus.
+
+Every error the library raises on bad input derives from :class:`PegasusError` and from the
+matching built-in exception, so ``except ValueError`` keeps working. Each message names the
+problem and the fix.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class PegasusError(Exception):
+    """Root of every pegasus error."""
+
+
+class ModelError(PegasusError, ValueError):
+    """A robot description (URDF or example-robot-data name) cannot be used."""
+
+
+class ModelFileNotFound(ModelError, FileNotFoundError):
+    """A URDF path does not exist."""
+
+
+class FrameNotFound(PegasusError, LookupError):
+    """A frame name is not in the model; ``available`` lists the valid names."""
+
+    def __init__(self, name: str, available: list[str]) -> None:
+        self.name = name
+        self.available = list(available)
+        shown = ", ".join(self.available[:40])
+        more = "" if len(self.available) <= 40 else f", ... ({len(self.available)} in all)"
+        super().__init__(
+            f"frame {name!r} is not in the model; pass tip_frame= one of: {shown}{more}"
+        )
+
+
+class ShapeError(PegasusError, ValueError):
+    """An array argument has the wrong shape or non-finite entries."""
+
+
+class ParameterError(PegasusError, ValueError):
+    """A physical or numerical parameter is out of its valid range."""
+
+
+class ScenarioError(PegasusError, ValueError):
+    """A scenario file has an unknown key, a wrong type or an invalid value."""
+
+
+class ForceUnreachable(PegasusError, ValueError):
+    """The desired contact force cannot be produced by any reachable posture."""
+
+    def __init__(self, message: str, max_force: float | None = None) -> None:
+        self.max_force = max_force
+        super().__init__(message)
+
+
+class InitialContact(PegasusError, ValueError):
+    """The initial posture already touches or penetrates the wall."""
+
+
+class HinfInfeasible(PegasusError, ValueError):
+    """The H-infinity problem has no solution (for this gamma, or for any gamma)."""
+
+    def __init__(self, message: str, gamma_min: float | None = None) -> None:
+        self.gamma_min = gamma_min
+        super().__init__(message)
+
+
+class OptionalDependencyMissing(PegasusError, ImportError):
+    """An optional dependency is not installed; the message names the extra."""
+
+
+class ResultError(PegasusError, ValueError):
+    """A simulation result cannot be used for the requested operation (empty, diverged)."""
+
+
+class SimulationDiverged(PegasusError, RuntimeError):
+    """The state became non-finite or exploded; ``result`` keeps the trajectory so far."""
+
+    def __init__(self, message: str, result: Any = None) -> None:
+        self.result = result
+        super().__init__(message)

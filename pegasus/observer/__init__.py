@@ -1,0 +1,1 @@
+"""State estimation for output feedback: the H-infinity observer, velocity, Dahl state."""

@@ -1,0 +1,1 @@
+"""Bundled robot descriptions (installed as the package ``pegasus.urdf``)."""
