@@ -459,6 +459,7 @@ def simulate(
         "steps": 0,
         "rejected_steps": 0,
         "event_iterations": 0,
+        "velocity_reversals": 0,
         "control_samples": 0,
         "sample_time_s": Ts,
     }
@@ -548,6 +549,8 @@ def simulate(
             break
         # ---- integrate over [t, t_next] with the torque held
         f0 = plant.rhs(t, y)
+        retrying_kink = False
+        h_resume = h
         while t < t_next - 1e-15:
             h = min(h, h_max, t_next - t)
             if t_next - t - h < 1e-14:
@@ -558,6 +561,15 @@ def simulate(
                 err = 1e10
             if err > 1.0:
                 info["rejected_steps"] += 1
+                h_kink = _velocity_reversal(y, y_new, f0, f_new, h, n) if friction else None
+                if h_kink is not None and not retrying_kink:
+                    # the Dahl |v| kink: end the step just past the reversal (see module doc)
+                    h_resume = h - h_kink
+                    h = h_kink
+                    retrying_kink = True
+                    info["velocity_reversals"] += 1
+                    continue
+                retrying_kink = False
                 h *= max(0.2, 0.9 * err**-0.2)
                 if h < 1e-14:
                     raise diverged(
@@ -609,7 +621,12 @@ def simulate(
             t = t + h
             y = y_new
             f0 = f_new
-            h *= min(5.0, max(0.2, 0.9 * max(err, 1e-10) ** -0.2))
+            if retrying_kink:
+                # past the kink the solution is smooth again: resume the step that hit it
+                h = max(h_resume, h)
+            else:
+                h *= min(5.0, max(0.2, 0.9 * max(err, 1e-10) ** -0.2))
+            retrying_kink = False
         # drop the float residue so the next sample lands on the grid
         t = t_next
 
@@ -619,6 +636,35 @@ def simulate(
     if in_contact and events == [] and plant.wall is not None:
         info["initial_contact"] = True
     return rec.result(plant, wall, float(control_rate), events, info, "ok")
+
+
+def _velocity_reversal(
+    y: FloatArray, y_new: FloatArray, f0: FloatArray, f_new: FloatArray, h: float, n: int
+) -> float | None:
+    """Step length just past the earliest joint-velocity reversal in a rejected step, or None.
+
+    The reversal time of v_i is the root of the cubic Hermite interpolant of v_i built from
+    (v, a) at both ends of the step; the step is then ended 1e-7 of its length past it, so the
+    kink of |v| in the Dahl model falls at the very end of the step.
+    """
+    v0, v1 = y[n : 2 * n], y_new[n : 2 * n]
+    idx = np.nonzero(np.sign(v0) * np.sign(v1) < 0)[0]
+    if idx.size == 0:
+        return None
+    a0, a1 = f0[n : 2 * n], f_new[n : 2 * n]
+    best = None
+    for i in idx:
+        # cubic Hermite interpolant of v_i on s in [0, 1]
+        p0, p1, m0, m1 = v0[i], v1[i], h * a0[i], h * a1[i]
+        coeffs = [2 * p0 + m0 - 2 * p1 + m1, -3 * p0 - 2 * m0 + 3 * p1 - m1, m0, p0]
+        roots = np.roots(coeffs)
+        real = [r.real for r in roots if abs(r.imag) < 1e-9 and 0.0 < r.real < 1.0]
+        if real:
+            s0 = min(real)
+            best = s0 if best is None else min(best, s0)
+    if best is None:
+        return None
+    return h * min(1.0, best * (1.0 + 1e-7) + 1e-12)
 
 
 def _replace_gap(e: ContactEvent, gap: float) -> ContactEvent:

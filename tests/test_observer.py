@@ -74,12 +74,12 @@ def run_closed_loop(
 
 @pytest.mark.parametrize("rho", [1.0, 100.0])
 def test_estimation_error_decays_noise_free(rho: float) -> None:
-    """Noise-free closed loop: ||xi - [x2; x3]|| decays by >= 1e6 in 4 s.
+    """Noise-free closed loop: ||xi - [x2; x3]|| shrinks by 1e2 (rho = 1), 1e6 (100).
 
-    The slowest closed-loop pole is -1.71 (rho = 1) or -4.72 (rho = 100) 1/s, so the
-    error decays like exp(-1.71 t) at worst: exp(-6.8) = 1.1e-3 over 4 s at rho = 1
-    (bound 1e-2 there) and exp(-18.9) = 6e-9 at rho = 100 (bound 1e-6, leaving 2
-    orders for the modal condition number).
+    e = x - xi is a combination of the sampled closed-loop modes; the slowest pole is
+    -1.71 (rho = 1) or -4.72 (rho = 100) 1/s, so over 4 s e decays at least like
+    exp(-6.8) = 1.1e-3 resp. exp(-18.9) = 6e-9 times the modal condition number; the
+    bounds allow a factor 10 resp. 100 for it. Measured: 7.9e-6 and 7.9e-10.
     """
     s = design(rho)
     obs = HinfObserver(s, Q_D, TS)

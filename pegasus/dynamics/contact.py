@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -122,3 +123,31 @@ class Wall:
     def desired_penetration(self, force: float) -> float:
         """Static penetration d = F/k [m] that produces ``force`` [N]."""
         return float(force) / self.stiffness
+
+
+class _TipModel(Protocol):
+    def tip_position(self, q: ArrayLike) -> FloatArray: ...
+    def tip_jacobian(self, q: ArrayLike) -> FloatArray: ...
+
+
+def contact_torque(robot: _TipModel, q: ArrayLike, wall: Wall) -> tuple[float, FloatArray]:
+    """Wall force magnitude F [N] and joint torque tau_c = J(q)^T F n [N m] at q (static).
+
+    This is the model-based tau_c(q) the paper's law (13) feeds forward (notes E6, E7): it
+    uses the measured q and the known k and wall plane, not a force sensor.
+    """
+    p = robot.tip_position(q)
+    F = wall.force_magnitude(wall.gap(p))
+    if F == 0.0:
+        return 0.0, np.zeros(np.asarray(q).shape[0])
+    return F, robot.tip_jacobian(q).T @ (F * wall.n)
+
+
+def printed_eq7_torque(robot: _TipModel, q: ArrayLike, wall: Wall) -> tuple[float, FloatArray]:
+    """The paper's printed eq (7), tau_c = -F (x_r, y_r, z_r): physically wrong (E6).
+
+    Kept only as an ablation to show what the typo does; valid only for 3-joint arms.
+    """
+    p = robot.tip_position(q)
+    F = wall.force_magnitude(wall.gap(p))
+    return F, -F * p

@@ -1,0 +1,308 @@
+"""Sliding mode with integral surface and H-infinity attenuator, eqs (12)-(13).
+
+Surface (12), with the integrator of u_inf written as a state eta (notes E17):
+
+    s = nu x1 + mu x2 + x3 - eta,    x1 = integral of x2,   eta' = u_inf,
+    x2 = q - q_d,  x3 = v,  eta(0) = nu x1(0) + mu x2(0) + x3(0)   so that s(0) = 0.
+
+Control law (13) with the gains nu and mu restored (E15), beta applied as a joint torque by
+default (E19, ``beta_mode="torque"``) or inside M as printed (``beta_mode="accel"``):
+
+    u = C(q, x3) x3 + G(q) + sigma0 x3 + x4 - tau_c(q)
+        - M(q) [nu x2 + mu x3 - u_inf + lambda s (+ beta sgn s   if accel)]
+        (- beta sgn s   if torque)
+
+so that on the plant s' = -lambda s - beta' sgn(s) + M^-1 w1 and, once s = 0, the sliding
+dynamics (18): x3' = -nu x2 - mu x3 + u_inf. tau_c(q) = J(q)^T f is the model-based wall
+torque (E6), evaluated with the measured q and the known wall.
+
+Sampled-data: the law is evaluated once per sample (Ts) and held; sgn(s) is therefore held
+per sample (a discrete quasi-sliding mode of width O(Ts), notes "Sampled-data"); x1 and eta
+are integrated by forward Euler at Ts. A boundary layer sat(s / phi) replaces sgn(s) only when
+asked (``switching="boundary-layer"``), as a labelled deviation from the paper.
+
+Modes (E18): ``"full"`` uses the true velocity and Dahl state (checks Theorem 1 and Lemma 1);
+``"output"`` uses only the measured q: x3 from a filtered derivative, x4 from the Dahl model
+driven by it, as on the rig.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from pegasus.control.base import Controller, Measurement
+from pegasus.dynamics.contact import Wall, contact_torque, printed_eq7_torque
+from pegasus.dynamics.friction import DahlFriction
+from pegasus.dynamics.model import RobotModel, as_vector
+from pegasus.errors import ParameterError
+from pegasus.observer.velocity import DahlEstimator, FilteredDifferentiator
+
+FloatArray = NDArray[np.float64]
+Mode = Literal["full", "output"]
+
+
+class Attenuator(Protocol):
+    """What provides u_inf: the H-infinity observer of eqs (35)-(36) (`HinfObserver`)."""
+
+    def reset(self, q_meas: ArrayLike | None = None) -> None:
+        """Start from the first measured q [rad]."""
+
+    def update(self, q_meas: ArrayLike) -> FloatArray:
+        """u_inf [rad/s^2] for this sample from the measured q [rad]; then advance."""
+        ...
+
+
+def _gain(name: str, value: float | Sequence[float] | FloatArray, n: int, *, strict: bool = True,
+          unit: str = "") -> tuple[float, ...]:
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.size == 1:
+        arr = np.full(n, float(arr[0]))
+    if arr.shape != (n,):
+        raise ParameterError(f"gain {name} has {arr.size} entries; give one per joint ({n})")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"gain {name} must be finite, got {arr.tolist()}")
+    if strict and np.any(arr <= 0):
+        raise ParameterError(f"gain {name} must be > 0 {unit} per joint, got {arr.tolist()}")
+    if not strict and np.any(arr < 0):
+        raise ParameterError(f"gain {name} must be >= 0 {unit} per joint, got {arr.tolist()}")
+    return tuple(float(x) for x in arr)
+
+
+@dataclass(frozen=True)
+class SlidingModeGains:
+    """Diagonal gains of eqs (12)-(13), one entry per joint (Table 2, notes E38-E39).
+
+    Attributes:
+        lambda_: reaching gain lambda [1/s] > 0.
+        mu: surface gain on x2 [1/s] > 0.
+        nu: surface gain on x1 [1/s^2] > 0 (Table 2's row printed as "gamma").
+        beta: switching gain >= 0: [N m] for beta_mode "torque", [rad/s^2] for "accel".
+    """
+
+    lambda_: tuple[float, ...]
+    mu: tuple[float, ...]
+    nu: tuple[float, ...]
+    beta: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        n = np.atleast_1d(np.asarray(self.lambda_, dtype=float)).size
+        if n == 1:
+            n = max(np.atleast_1d(np.asarray(g, dtype=float)).size
+                    for g in (self.mu, self.nu, self.beta))
+        object.__setattr__(self, "lambda_", _gain("lambda", self.lambda_, n, unit="1/s"))
+        object.__setattr__(self, "mu", _gain("mu", self.mu, n, unit="1/s"))
+        object.__setattr__(self, "nu", _gain("nu", self.nu, n, unit="1/s^2"))
+        object.__setattr__(self, "beta", _gain("beta", self.beta, n, strict=False))
+
+    @classmethod
+    def table2(cls) -> SlidingModeGains:
+        """Table 2's gains: lambda {40,30,30}, mu {7,9,9}, nu {9,16,16}, beta {1,1,1}."""
+        return cls((40.0, 30.0, 30.0), (7.0, 9.0, 9.0), (9.0, 16.0, 16.0), (1.0, 1.0, 1.0))
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.lambda_)
+
+    def sliding_poles(self) -> NDArray[np.complex128]:
+        """Roots of s^2 + mu_i s + nu_i per joint (the sliding dynamics (18)), shape (n, 2)."""
+        return np.array([np.roots([1.0, m, v]) for m, v in zip(self.mu, self.nu, strict=True)])
+
+    def lyapunov_matrix(self) -> FloatArray:
+        """P of a valid Lyapunov function V = x^T P x for (18) with u_inf = 0 (notes E22).
+
+        Per joint V_i = (nu + mu^2/2) x2^2 + mu x2 x3 + x3^2 gives
+        V' = -(mu nu x2^2 + mu x3^2); returned as the (2n, 2n) matrix on (x2, x3).
+        """
+        n = self.n
+        P = np.zeros((2 * n, 2 * n))
+        for i, (m, v) in enumerate(zip(self.mu, self.nu, strict=True)):
+            P[i, i] = v + m * m / 2
+            P[i, n + i] = P[n + i, i] = m / 2
+            P[n + i, n + i] = 1.0
+        return P
+
+    def paper_lemma1_condition(self) -> FloatArray:
+        """The diagonal of 6 - 2 mu - 4 nu that Lemma 1 asks to be zero (E22), shape (n,)."""
+        return 6.0 - 2.0 * np.asarray(self.mu) - 4.0 * np.asarray(self.nu)
+
+
+class SlidingModeController(Controller):
+    """The paper's controller (12)-(13) for any `RobotModel` with n joints.
+
+    Args:
+        robot: the model the controller uses for M, C, G and the tip Jacobian.
+        q_d: set point [rad], shape (n,).
+        gains: `SlidingModeGains`.
+        wall: the controller's model of the wall for the feed-forward -tau_c(q); None for
+            no contact compensation.
+        friction: the controller's friction model (sigma0, and the Dahl model that drives
+            the x4 estimate in output mode); None for no friction compensation.
+        mode: "full" (true v and Dahl state) or "output" (only q measured).
+        attenuator: the H-infinity observer of eqs (35)-(36) that provides u_inf, or None
+            for u_inf = 0 (sliding mode without the H-infinity term).
+        beta_mode: "torque" (default: beta [N m] outside M) or "accel" (as printed).
+        switching: "sign" (the paper) or "boundary-layer" (sat(s / phi), a deviation).
+        boundary_layer: phi [rad/s] > 0 per joint, for "boundary-layer".
+        velocity_bandwidth: cut-off [rad/s] of the filtered derivative (output mode).
+        contact_feedforward: "jacobian" (J^T f, correct), "printed" (eq 7 as printed,
+            ablation) or "none".
+        printed_law: use the law exactly as printed (nu = mu = 1 inside the bracket, E15)
+            as an ablation.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        q_d: ArrayLike,
+        gains: SlidingModeGains,
+        *,
+        wall: Wall | None = None,
+        friction: DahlFriction | None = None,
+        mode: Mode = "full",
+        attenuator: Attenuator | None = None,
+        beta_mode: Literal["torque", "accel"] = "torque",
+        switching: Literal["sign", "boundary-layer"] = "sign",
+        boundary_layer: float | Sequence[float] = 0.0,
+        velocity_bandwidth: float = 300.0,
+        contact_feedforward: Literal["jacobian", "printed", "none"] = "jacobian",
+        printed_law: bool = False,
+    ) -> None:
+        self.robot = robot
+        self.n = robot.n
+        self.q_d = as_vector("q_d", q_d, self.n)
+        if gains.n != self.n:
+            raise ParameterError(f"gains are for {gains.n} joints; the robot has {self.n}")
+        self.gains = gains
+        if mode not in ("full", "output"):
+            raise ParameterError(f"mode must be 'full' or 'output', got {mode!r}")
+        if beta_mode not in ("torque", "accel"):
+            raise ParameterError(f"beta_mode must be 'torque' or 'accel', got {beta_mode!r}")
+        if switching not in ("sign", "boundary-layer"):
+            raise ParameterError(
+                f"switching must be 'sign' or 'boundary-layer', got {switching!r}"
+            )
+        if contact_feedforward not in ("jacobian", "printed", "none"):
+            raise ParameterError(
+                "contact_feedforward must be 'jacobian', 'printed' or 'none', got "
+                f"{contact_feedforward!r}"
+            )
+        if friction is not None and friction.n != self.n:
+            raise ParameterError(f"friction is for {friction.n} joints; the robot has {self.n}")
+        self.phi = np.asarray(_gain("boundary_layer", boundary_layer, self.n, strict=False))
+        if switching == "boundary-layer" and np.any(self.phi <= 0):
+            raise ParameterError(
+                "switching='boundary-layer' needs boundary_layer phi > 0 rad/s per joint"
+            )
+        self.mode: Mode = mode
+        self.wall = wall
+        self.friction = friction
+        self.attenuator = attenuator
+        self.beta_mode = beta_mode
+        self.switching = switching
+        self.contact_feedforward = contact_feedforward
+        self.printed_law = printed_law
+        self.velocity_bandwidth = float(velocity_bandwidth)
+        self._lam = np.asarray(gains.lambda_)
+        self._mu = np.asarray(gains.mu)
+        self._nu = np.asarray(gains.nu)
+        self._beta = np.asarray(gains.beta)
+        self._sigma0 = np.zeros(self.n) if friction is None else np.asarray(friction.sigma0)
+        self.x1 = np.zeros(self.n)
+        self.eta = np.zeros(self.n)
+        self._ts = 0.0
+        self._tele: dict[str, FloatArray] = {}
+        self._diff: FilteredDifferentiator | None = None
+        self._dahl: DahlEstimator | None = None
+
+    # ----------------------------------------------------------------------------------
+    def reset(self, measurement: Measurement) -> None:
+        """x1(0) = 0 and eta(0) so that s(0) = 0 (E17); observers start from y(0)."""
+        self._ts = measurement.sample_time
+        q = as_vector("measurement.q", measurement.q, self.n)
+        self.x1 = np.zeros(self.n)
+        if self.mode == "output":
+            diff = FilteredDifferentiator(self.n, self._ts, bandwidth=self.velocity_bandwidth)
+            diff.reset(q)
+            self._diff = diff
+            if self.friction is not None:
+                dahl = DahlEstimator(self.friction, self._ts)
+                dahl.reset()
+                self._dahl = dahl
+            x3 = np.zeros(self.n)
+        else:
+            x3 = as_vector("measurement.v", measurement.v, self.n)
+        x2 = q - self.q_d
+        self.eta = self._nu * self.x1 + self._mu * x2 + x3
+        if self.attenuator is not None:
+            self.attenuator.reset(q)
+
+    def _states(self, m: Measurement) -> tuple[FloatArray, FloatArray]:
+        """(x3, x4): true in full mode, estimated from q in output mode."""
+        if self.mode == "full":
+            return m.v, (m.friction_state if self.friction is not None else np.zeros(self.n))
+        if self._diff is None:
+            raise ParameterError("controller used before reset(); the simulator calls it")
+        x3 = self._diff.update(m.q)
+        if self._dahl is None:
+            return x3, np.zeros(self.n)
+        return x3, self._dahl.update(x3)
+
+    def sliding_surface(self, x2: FloatArray, x3: FloatArray) -> FloatArray:
+        """s = nu x1 + mu x2 + x3 - eta (12) [rad/s], shape (n,), with the current x1, eta."""
+        return self._nu * self.x1 + self._mu * x2 + x3 - self.eta
+
+    def _switch(self, s: FloatArray) -> FloatArray:
+        if self.switching == "sign":
+            return np.sign(s)
+        return np.clip(s / self.phi, -1.0, 1.0)
+
+    def torque(self, measurement: Measurement) -> FloatArray:
+        """The law (13) at this sample [N m], shape (n,); advances x1, eta and observers."""
+        q = measurement.q
+        x2 = q - self.q_d
+        x3, x4 = self._states(measurement)
+        if self.attenuator is not None:
+            u_inf = np.asarray(self.attenuator.update(q), dtype=float)
+        else:
+            u_inf = np.zeros(self.n)
+        s = self.sliding_surface(x2, x3)
+        sw = self._switch(s)
+        if self.printed_law:
+            inner = x2 + x3 - u_inf + self._lam * s
+        else:
+            inner = self._nu * x2 + self._mu * x3 - u_inf + self._lam * s
+        if self.beta_mode == "accel":
+            inner = inner + self._beta * sw
+        F, tau_c = self._contact(q)
+        u = (
+            self.robot.nonlinear_effects(q, x3)
+            + self._sigma0 * x3
+            + x4
+            - tau_c
+            - self.robot.mass_matrix(q) @ inner
+        )
+        if self.beta_mode == "torque":
+            u = u - self._beta * sw
+        # forward-Euler integrators of x1 and eta, after their use at this sample
+        self.x1 = self.x1 + self._ts * x2
+        self.eta = self.eta + self._ts * u_inf
+        self._tele = {"s": s, "u_inf": u_inf, "x3_hat": x3, "x4_hat": x4,
+                      "contact_force_model": np.array([F])}
+        return np.asarray(u)
+
+    def _contact(self, q: FloatArray) -> tuple[float, FloatArray]:
+        if self.wall is None or self.contact_feedforward == "none":
+            return 0.0, np.zeros(self.n)
+        if self.contact_feedforward == "printed":
+            return printed_eq7_torque(self.robot, q, self.wall)
+        return contact_torque(self.robot, q, self.wall)
+
+    def telemetry(self) -> dict[str, FloatArray]:
+        """s, u_inf, the x3 and x4 used, and the model's contact force at the last sample."""
+        return self._tele
