@@ -89,6 +89,179 @@ def _cmd_model(args: argparse.Namespace) -> int:
     return 0
 
 
+# ----------------------------------------------------------------------------- simulate
+JSON_KEYS = (
+    "rebounds",
+    "contacts",
+    "first_impact_time_s",
+    "impact_velocity_m_s",
+    "peak_force_N",
+    "final_force_N",
+    "force_error_N",
+    "force_ripple_N",
+    "joint_error_rad",
+    "joint_error_deg",
+    "settling_time_s",
+    "gamma",
+    "gamma_min",
+    "control_rate_hz",
+    "wall_time_s",
+    "real_time_factor",
+    "controller",
+    "mode",
+    "duration_s",
+    "rhs_evaluations",
+    "status",
+)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from pegasus.scenario import load_scenario, run_scenario
+
+    scenario = load_scenario(args.scenario)
+    try:
+        run = run_scenario(
+            scenario, controller=args.controller, mode=args.mode, duration=args.duration
+        )
+    except SimulationDiverged as exc:
+        if args.json and exc.result is not None:
+            from pegasus.metrics import basic_metrics
+
+            _print_json(basic_metrics(exc.result) | {"error": _one_line(exc)}, args.json)
+        raise
+    metrics = {k: run.metrics.get(k) for k in JSON_KEYS}
+    metrics["scenario"] = scenario.name
+    metrics["q_d_rad"] = run.setup.q_d.tolist()
+    metrics["events"] = [
+        {"kind": e.kind, "time_s": e.time, "normal_velocity_m_s": e.normal_velocity}
+        for e in run.result.events
+    ]
+    if args.plot:
+        from pegasus.viz.figures import plot_result
+
+        plot_result(run.result, args.plot)
+    if args.html:
+        from pegasus.viz.meshcat_viewer import export_html
+
+        export_html(run.result, args.html)
+    if args.json:
+        _print_json(metrics, args.json)
+    if args.json != "-":
+        _print_summary(metrics, args)
+    return 0
+
+
+def _print_summary(m: dict[str, Any], args: argparse.Namespace) -> None:
+    import numpy as np
+
+    def fmt(x: Any, spec: str = ".4g") -> str:
+        return "-" if x is None else format(x, spec)
+
+    print(
+        f"scenario {m['scenario']}: {m['controller']} ({m['mode']} feedback), "
+        f"{m['duration_s']:g} s at {m['control_rate_hz']:g} Hz"
+    )
+    print(
+        f"  contacts {m['contacts']}, rebounds {m['rebounds']}, first impact "
+        f"{fmt(m['first_impact_time_s'])} s at {fmt(m['impact_velocity_m_s'])} m/s"
+    )
+    print(
+        f"  peak force {fmt(m['peak_force_N'])} N, final force {fmt(m['final_force_N'], '.4f')}"
+        f" N (error {fmt(m['force_error_N'], '+.4f')} N), settling {fmt(m['settling_time_s'])} s"
+    )
+    err = np.round(m["joint_error_deg"], 4).tolist()
+    print(f"  joint errors over the last second {err} deg")
+    if m["gamma"] is not None:
+        print(f"  H-infinity gamma {m['gamma']:.6g} (gamma_min {m['gamma_min']:.6g})")
+    print(f"  wall time {m['wall_time_s']:.3g} s ({m['real_time_factor']:.3g}x real time)")
+    for flag, what in ((args.plot, "figure"), (args.html, "animation")):
+        if flag:
+            print(f"  wrote {what} {flag}")
+
+
+# ----------------------------------------------------------------------------- compare
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from pegasus.errors import PegasusError as _Err
+    from pegasus.scenario import load_scenario, run_scenario
+
+    scenario = load_scenario(args.scenario)
+    rows = []
+    for kind in args.controllers.split(","):
+        for mode in args.modes.split(","):
+            try:
+                m = run_scenario(
+                    scenario, controller=kind.strip(), mode=mode.strip(), duration=args.duration
+                ).metrics
+                rows.append({k: m.get(k) for k in JSON_KEYS})
+            except _Err as exc:
+                rows.append(
+                    {"controller": kind, "mode": mode, "status": "failed", "error": _one_line(exc)}
+                )
+    if args.json:
+        _print_json(rows, args.json)
+    if args.json == "-":
+        return 0
+    print(
+        f"scenario {scenario.name}: final force over the last second, joint errors "
+        "max |q - q_d| over the last second"
+    )
+    print(
+        "| controller | mode | final force [N] | joint errors [deg] | rebounds | contacts "
+        "| peak force [N] | settling [s] |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        if r.get("status") == "failed":
+            print(f"| {r['controller']} | {r['mode']} | failed: {r['error']} | | | | | |")
+            continue
+        err = ", ".join(f"{e:.3f}" for e in (r["joint_error_deg"] or []))
+        st = "-" if r["settling_time_s"] is None else f"{r['settling_time_s']:.3f}"
+        print(
+            f"| {r['controller']} | {r['mode']} | {r['final_force_N']:.3f} | {err} | "
+            f"{r['rebounds']} | {r['contacts']} | {r['peak_force_N']:.2f} | {st} |"
+        )
+    return 0
+
+
+# ----------------------------------------------------------------------------- synth
+def _cmd_synth(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from pegasus.scenario import build, load_scenario
+
+    scenario = load_scenario(args.scenario)
+    setup = build(scenario, controller="smc-hinf")
+    syn = setup.synthesis
+    gains = setup.controller.gains
+    out = syn.as_dict() | {
+        "rho": scenario.hinf.rho,
+        "nu": list(gains.nu),
+        "mu": list(gains.mu),
+        "q_d_rad": setup.q_d.tolist(),
+        "closed_loop_hinf_norm": syn.closed_loop_hinf_norm(),
+        "sliding_poles": [
+            [[float(z.real), float(z.imag)] for z in row] for row in gains.sliding_poles()
+        ],
+        "lemma1_valid_lyapunov_min_eig": float(np.linalg.eigvalsh(gains.lyapunov_matrix()).min()),
+    }
+    if args.json:
+        _print_json(out, args.json)
+        return 0
+    print(f"H-infinity design on the (x2, x3) model (scenario {scenario.name})")
+    print(f"  rho = {out['rho']:g}, nu = {out['nu']}, mu = {out['mu']}")
+    print(f"  q_d = {np.round(np.degrees(setup.q_d), 4).tolist()} deg")
+    print(
+        f"  gamma_min = {syn.gamma_min:.7g}, gamma = {syn.gamma:.7g}, closed-loop "
+        f"||T_zw||_inf = {out['closed_loop_hinf_norm']:.7g}"
+    )
+    print(
+        f"  A1 spectral abscissa {syn.abscissa_a1:.4g}, A2 {syn.abscissa_a2:.4g}; "
+        f"min eig P {syn.min_eig_p:.4g}, Z {syn.min_eig_z:.4g}"
+    )
+    print(f"  Riccati residuals P {syn.residual_p:.2e}, Z {syn.residual_z:.2e}")
+    return 0
+
+
 # ----------------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``pegasus`` command."""
@@ -105,6 +278,42 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tip-frame", metavar="NAME", help="the frame that touches the wall")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.set_defaults(func=_cmd_model)
+
+    p = sub.add_parser("simulate", help="run a scenario (default: the paper's experiment)")
+    p.add_argument(
+        "scenario",
+        nargs="?",
+        metavar="SCENARIO.toml",
+        help="scenario file (default: the bundled paper scenario)",
+    )
+    p.add_argument("--controller", choices=["smc-hinf", "smc", "computed-torque", "pd"])
+    p.add_argument(
+        "--mode",
+        choices=["output", "full"],
+        help="output: only q measured (the rig); full: true velocity and friction",
+    )
+    p.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
+    p.add_argument("--json", metavar="PATH|-", help="write the metrics as JSON (- = stdout)")
+    p.add_argument("--plot", metavar="PNG", help="write the paper's figures to a PNG file")
+    p.add_argument("--html", metavar="HTML", help="write a self-contained Meshcat animation")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("compare", help="run every controller and mode on a scenario: table")
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml")
+    p.add_argument(
+        "--controllers",
+        default="smc-hinf,smc,computed-torque,pd",
+        help="comma-separated controllers",
+    )
+    p.add_argument("--modes", default="output,full", help="comma-separated modes")
+    p.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
+    p.add_argument("--json", metavar="PATH|-", help="write the rows as JSON (- = stdout)")
+    p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser("synth", help="H-infinity synthesis of a scenario (gamma_min, checks)")
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml")
+    p.add_argument("--json", metavar="PATH|-", help="write the design as JSON (- = stdout)")
+    p.set_defaults(func=_cmd_synth)
     return parser
 
 

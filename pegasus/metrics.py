@@ -52,3 +52,52 @@ def basic_metrics(
         "rhs_evaluations": int(result.info.get("rhs_evaluations", 0)),
         "status": result.status,
     }
+
+
+def settling_time(result: SimulationResult, force_ref: float, band: float) -> float | None:
+    """Earliest time [s] after which |F - F_d| <= band [N] for the rest of the run.
+
+    None if the force is outside the band at the end of the run.
+    """
+    err = np.abs(result.contact_force - force_ref)
+    outside = np.nonzero(err > band)[0]
+    if outside.size == 0:
+        return float(result.t[0])
+    last = int(outside[-1])
+    if last == len(err) - 1:
+        return None
+    return float(result.t[last + 1])
+
+
+def closed_loop_metrics(
+    result: SimulationResult,
+    q_d: np.ndarray,
+    force_ref: float,
+    *,
+    window: float = 1.0,
+    settling_band: float = 0.5,
+) -> dict[str, Any]:
+    """`basic_metrics` plus the regulation figures of a closed-loop run.
+
+    * final_force_N: mean wall force over the last ``window`` seconds [N].
+    * force_error_N: final_force_N - F_d [N].
+    * joint_error_rad: per joint, max |q - q_d| over the last ``window`` seconds [rad].
+    * settling_time_s: see `settling_time` (band ``settling_band`` N, default 0.5 N = 2 % of
+      the paper's 25 N).
+    """
+    out = basic_metrics(result)
+    tail = result.t >= result.t[-1] - window - 1e-12
+    F = result.contact_force[tail]
+    final = float(F.mean()) if F.size else float("nan")
+    out.update(
+        {
+            "force_ref_N": float(force_ref),
+            "final_force_N": final,
+            "force_error_N": final - float(force_ref),
+            "force_ripple_N": [float(F.min()), float(F.max())] if F.size else None,
+            "joint_error_rad": np.abs(result.q[tail] - q_d).max(axis=0).tolist(),
+            "joint_error_deg": np.degrees(np.abs(result.q[tail] - q_d).max(axis=0)).tolist(),
+            "settling_time_s": settling_time(result, force_ref, settling_band),
+        }
+    )
+    return out

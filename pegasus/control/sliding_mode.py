@@ -40,7 +40,7 @@ from pegasus.dynamics.contact import Wall, contact_torque, printed_eq7_torque
 from pegasus.dynamics.friction import DahlFriction
 from pegasus.dynamics.model import RobotModel, as_vector
 from pegasus.errors import ParameterError
-from pegasus.observer.velocity import DahlEstimator, FilteredDifferentiator
+from pegasus.observer.joint_state import JointStateEstimator
 
 FloatArray = NDArray[np.float64]
 Mode = Literal["full", "output"]
@@ -57,8 +57,14 @@ class Attenuator(Protocol):
         ...
 
 
-def _gain(name: str, value: float | Sequence[float] | FloatArray, n: int, *, strict: bool = True,
-          unit: str = "") -> tuple[float, ...]:
+def _gain(
+    name: str,
+    value: float | Sequence[float] | FloatArray,
+    n: int,
+    *,
+    strict: bool = True,
+    unit: str = "",
+) -> tuple[float, ...]:
     arr = np.atleast_1d(np.asarray(value, dtype=float))
     if arr.size == 1:
         arr = np.full(n, float(arr[0]))
@@ -92,8 +98,10 @@ class SlidingModeGains:
     def __post_init__(self) -> None:
         n = np.atleast_1d(np.asarray(self.lambda_, dtype=float)).size
         if n == 1:
-            n = max(np.atleast_1d(np.asarray(g, dtype=float)).size
-                    for g in (self.mu, self.nu, self.beta))
+            n = max(
+                np.atleast_1d(np.asarray(g, dtype=float)).size
+                for g in (self.mu, self.nu, self.beta)
+            )
         object.__setattr__(self, "lambda_", _gain("lambda", self.lambda_, n, unit="1/s"))
         object.__setattr__(self, "mu", _gain("mu", self.mu, n, unit="1/s"))
         object.__setattr__(self, "nu", _gain("nu", self.nu, n, unit="1/s^2"))
@@ -184,9 +192,7 @@ class SlidingModeController(Controller):
         if beta_mode not in ("torque", "accel"):
             raise ParameterError(f"beta_mode must be 'torque' or 'accel', got {beta_mode!r}")
         if switching not in ("sign", "boundary-layer"):
-            raise ParameterError(
-                f"switching must be 'sign' or 'boundary-layer', got {switching!r}"
-            )
+            raise ParameterError(f"switching must be 'sign' or 'boundary-layer', got {switching!r}")
         if contact_feedforward not in ("jacobian", "printed", "none"):
             raise ParameterError(
                 "contact_feedforward must be 'jacobian', 'printed' or 'none', got "
@@ -217,44 +223,21 @@ class SlidingModeController(Controller):
         self.eta = np.zeros(self.n)
         self._ts = 0.0
         self._tele: dict[str, FloatArray] = {}
-        self._diff: FilteredDifferentiator | None = None
-        self._dahl: DahlEstimator | None = None
+        self._estimator = JointStateEstimator(self.n, mode, friction, velocity_bandwidth)
 
     # ----------------------------------------------------------------------------------
     def reset(self, measurement: Measurement) -> None:
         """x1(0) = 0 and eta(0) so that s(0) = 0 (E17); observers start from y(0)."""
         self._ts = measurement.sample_time
         q = as_vector("measurement.q", measurement.q, self.n)
+        x3, _ = self._estimator.reset(measurement)
         self.x1 = np.zeros(self.n)
-        if self.mode == "output":
-            diff = FilteredDifferentiator(self.n, self._ts, bandwidth=self.velocity_bandwidth)
-            diff.reset(q)
-            self._diff = diff
-            if self.friction is not None:
-                dahl = DahlEstimator(self.friction, self._ts)
-                dahl.reset()
-                self._dahl = dahl
-            x3 = np.zeros(self.n)
-        else:
-            x3 = as_vector("measurement.v", measurement.v, self.n)
-        x2 = q - self.q_d
-        self.eta = self._nu * self.x1 + self._mu * x2 + x3
+        self.eta = self._nu * self.x1 + self._mu * (q - self.q_d) + x3
         if self.attenuator is not None:
             self.attenuator.reset(q)
 
-    def _states(self, m: Measurement) -> tuple[FloatArray, FloatArray]:
-        """(x3, x4): true in full mode, estimated from q in output mode."""
-        if self.mode == "full":
-            return m.v, (m.friction_state if self.friction is not None else np.zeros(self.n))
-        if self._diff is None:
-            raise ParameterError("controller used before reset(); the simulator calls it")
-        x3 = self._diff.update(m.q)
-        if self._dahl is None:
-            return x3, np.zeros(self.n)
-        return x3, self._dahl.update(x3)
-
     def sliding_surface(self, x2: FloatArray, x3: FloatArray) -> FloatArray:
-        """s = nu x1 + mu x2 + x3 - eta (12) [rad/s], shape (n,), with the current x1, eta."""
+        """S = nu x1 + mu x2 + x3 - eta (12) [rad/s], shape (n,), with the current x1, eta."""
         return self._nu * self.x1 + self._mu * x2 + x3 - self.eta
 
     def _switch(self, s: FloatArray) -> FloatArray:
@@ -266,7 +249,7 @@ class SlidingModeController(Controller):
         """The law (13) at this sample [N m], shape (n,); advances x1, eta and observers."""
         q = measurement.q
         x2 = q - self.q_d
-        x3, x4 = self._states(measurement)
+        x3, x4 = self._estimator.update(measurement)
         if self.attenuator is not None:
             u_inf = np.asarray(self.attenuator.update(q), dtype=float)
         else:
@@ -292,8 +275,13 @@ class SlidingModeController(Controller):
         # forward-Euler integrators of x1 and eta, after their use at this sample
         self.x1 = self.x1 + self._ts * x2
         self.eta = self.eta + self._ts * u_inf
-        self._tele = {"s": s, "u_inf": u_inf, "x3_hat": x3, "x4_hat": x4,
-                      "contact_force_model": np.array([F])}
+        self._tele = {
+            "s": s,
+            "u_inf": u_inf,
+            "x3_hat": x3,
+            "x4_hat": x4,
+            "contact_force_model": np.array([F]),
+        }
         return np.asarray(u)
 
     def _contact(self, q: FloatArray) -> tuple[float, FloatArray]:

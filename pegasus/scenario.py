@@ -1,0 +1,689 @@
+"""Scenarios: one typed, validated TOML file per experiment, and the runner.
+
+A scenario holds every number of a run: the robot, the wall, the initial posture, the desired
+force, friction, the controller and its gains, the H-infinity design, the disturbances and the
+simulation settings. Keys carry their unit in the name; angles are in degrees in the file
+(``_deg`` keys) and converted to radians when parsed: radians inside. An unknown section or
+key, a wrong type or a non-finite number raises `ScenarioError` naming the key and the valid
+ones. The paper's scenario ships with the package (`paper_scenario`); its choices are argued in
+docs/paper-notes.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+import types
+import typing
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal, Union, cast, get_args, get_origin
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pegasus.errors import PegasusError, ScenarioError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+FloatArray = NDArray[np.float64]
+
+CONTROLLERS = ("smc-hinf", "smc", "computed-torque", "pd")
+MODES = ("output", "full")
+
+
+# ------------------------------------------------------------------------------ sections
+@dataclass(frozen=True)
+class SimulationSpec:
+    """[simulation]: horizon, control rate, integrator tolerances, metric window."""
+
+    duration_s: float = 10.0
+    control_rate_hz: float = 1000.0
+    rtol: float = 1e-8
+    atol: float = 1e-10
+    metrics_window_s: float = 1.0
+    settling_band_N: float = 0.5
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """[robot]: "pegasus", an example-robot-data name, or "urdf" with a path."""
+
+    model: str = "pegasus"
+    urdf: str | None = None
+    tip_frame: str | None = None
+    package_dirs: tuple[str, ...] = ()
+    locked_joints: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class WallSpec:
+    """[wall]: the paper's plane x = x0_m, or a general plane point_m/normal."""
+
+    stiffness_N_m: float = 1000.0
+    damping_N_s_m: float = 0.0
+    x0_m: float | None = 0.45
+    point_m: tuple[float, ...] | None = None
+    normal: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class InitialSpec:
+    """[initial]: joint positions and velocities at t = 0 (degrees at the edge)."""
+
+    q_deg: tuple[float, ...] = (22.5, 45.0, 45.0)
+    v_deg_s: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class ReferenceSpec:
+    """[reference]: the desired force, and q_d1, q_d3 for eq (9) (or q_d given directly)."""
+
+    force_N: float = 25.0
+    q_d1_deg: float = 0.0
+    q_d3_deg: float = 0.0
+    q_d_deg: tuple[float, ...] | None = None
+    allow_initial_contact: bool = False
+
+
+@dataclass(frozen=True)
+class FrictionSpec:
+    """[friction]: Dahl + viscous per joint (eqs 2-5), or enabled = false."""
+
+    enabled: bool = True
+    sigma0: tuple[float, ...] = (0.05, 0.05, 0.02)
+    sigma1: tuple[float, ...] = (10.0, 10.0, 5.0)
+    coulomb: tuple[float, ...] = (0.1, 0.1, 0.05)
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """[controller]: which law, which mode, and its gains."""
+
+    kind: str = "smc-hinf"
+    mode: str = "output"
+    lambda_: tuple[float, ...] = (40.0, 30.0, 30.0)
+    mu: tuple[float, ...] = (7.0, 9.0, 9.0)
+    nu: tuple[float, ...] = (9.0, 16.0, 16.0)
+    beta: tuple[float, ...] = (1.0, 1.0, 1.0)
+    beta_mode: str = "torque"
+    switching: str = "sign"
+    boundary_layer: tuple[float, ...] = (0.0,)
+    printed_law: bool = False
+    contact_feedforward: str = "jacobian"
+    velocity_bandwidth_rad_s: float = 300.0
+    pd_kp: tuple[float, ...] = (20.0, 20.0, 20.0)
+    pd_kd: tuple[float, ...] = (1.24, 1.23, 0.54)
+    ct_kp: tuple[float, ...] = (289.0, 286.0, 286.0)
+    ct_kd: tuple[float, ...] = (47.0, 39.0, 39.0)
+
+
+@dataclass(frozen=True)
+class HinfSpec:
+    """[hinf]: the H-infinity design of eqs (31)-(36) on the (x2, x3) model (E32)."""
+
+    rho: float = 100.0
+    gamma: float | None = None
+    gamma_factor: float = 1.2
+    epsilon: float = 0.0
+    g1: str = "linear"
+
+
+@dataclass(frozen=True)
+class DisturbanceSpec:
+    """[disturbances]: w1 torque sinusoids (Table 2), w0 sensor noise, w2 friction error."""
+
+    w1_amplitude_N_m: tuple[float, ...] = (0.1, 0.1, 0.1)
+    w1_omega_rad_s: float = 1.0
+    w1_phase_deg: tuple[float, ...] = (0.0, 90.0, 90.0)
+    w0_std_rad: float = 0.0
+    w0_seed: int = 0
+    w2_amplitude_N_m_s: tuple[float, ...] = (0.0, 0.0, 0.0)
+    w2_omega_rad_s: float = 1.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole experiment. Build with `Scenario.from_toml`, `from_dict` or `paper_scenario`."""
+
+    name: str = "scenario"
+    description: str = ""
+    simulation: SimulationSpec = field(default_factory=SimulationSpec)
+    robot: RobotSpec = field(default_factory=RobotSpec)
+    wall: WallSpec = field(default_factory=WallSpec)
+    initial: InitialSpec = field(default_factory=InitialSpec)
+    reference: ReferenceSpec = field(default_factory=ReferenceSpec)
+    friction: FrictionSpec = field(default_factory=FrictionSpec)
+    controller: ControllerSpec = field(default_factory=ControllerSpec)
+    hinf: HinfSpec = field(default_factory=HinfSpec)
+    disturbances: DisturbanceSpec = field(default_factory=DisturbanceSpec)
+
+    # -------------------------------------------------------------------------- parsing
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Scenario:
+        """Read and validate a scenario file."""
+        p = Path(path)
+        if not p.is_file():
+            raise ScenarioError(f"scenario file {str(p)!r} does not exist")
+        try:
+            data = tomllib.loads(p.read_text())
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ScenarioError(f"scenario file {str(p)!r} is not valid TOML: {exc}") from None
+        return cls.from_dict(data, source=str(p))
+
+    @classmethod
+    def from_toml_text(cls, text: str) -> Scenario:
+        """Parse scenario TOML text."""
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ScenarioError(f"scenario text is not valid TOML: {exc}") from None
+        return cls.from_dict(data)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str = "scenario") -> Scenario:
+        """Validate a nested dict (as read from TOML)."""
+        if not isinstance(data, dict):
+            raise ScenarioError(f"{source}: a scenario is a table of sections")
+        kwargs: dict[str, Any] = {}
+        sections = {f.name: f for f in dataclasses.fields(cls)}
+        for key, value in data.items():
+            if key not in sections:
+                raise ScenarioError(
+                    f"{source}: unknown section or key {key!r}; valid: {', '.join(sections)}"
+                )
+            f = sections[key]
+            if f.name in ("name", "description"):
+                if not isinstance(value, str):
+                    raise ScenarioError(f"{source}: {key!r} must be a string")
+                kwargs[key] = value
+            else:
+                section_cls = _section_types()[key]
+                kwargs[key] = _parse_section(section_cls, value, f"{source}: [{key}]")
+        scenario = cls(**kwargs)
+        scenario.validate()
+        return scenario
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as a TOML-ready nested dict (file units: degrees)."""
+        out: dict[str, Any] = {"name": self.name, "description": self.description}
+        for f in dataclasses.fields(self):
+            if f.name in ("name", "description"):
+                continue
+            sec = getattr(self, f.name)
+            out[f.name] = {
+                _toml_key(g.name): (list(v) if isinstance(v, tuple) else v)
+                for g in dataclasses.fields(sec)
+                if (v := getattr(sec, g.name)) is not None
+            }
+        return out
+
+    def to_toml(self) -> str:
+        """The scenario as TOML text (round-trips through `from_toml_text`)."""
+        lines = [
+            f"name = {_toml_value(self.name)}",
+            f"description = {_toml_value(self.description)}",
+            "",
+        ]
+        for sec, values in self.to_dict().items():
+            if not isinstance(values, dict):
+                continue
+            lines.append(f"[{sec}]")
+            lines += [f"{k} = {_toml_value(v)}" for k, v in values.items()]
+            lines.append("")
+        return "\n".join(lines)
+
+    def replace(self, **changes: Any) -> Scenario:
+        """A copy with dotted-path changes in file units, e.g. ``{"controller.mu": [7, 9, 9]}``.
+
+        Keys use the file's names (``controller.lambda``, ``initial.q_deg``); values are
+        validated as if read from a file.
+        """
+        data = self.to_dict()
+        for path, value in changes.items():
+            parts = path.split(".")
+            if len(parts) == 1 and parts[0] in ("name", "description"):
+                data[parts[0]] = value
+                continue
+            if len(parts) != 2:
+                raise ScenarioError(f"scenario field {path!r} must be 'section.key'")
+            sec, key = parts
+            if sec not in data or not isinstance(data[sec], dict):
+                raise ScenarioError(
+                    f"unknown scenario section {sec!r} in {path!r}; valid: "
+                    f"{', '.join(k for k, v in data.items() if isinstance(v, dict))}"
+                )
+            data[sec][key] = list(value) if isinstance(value, tuple) else value
+        return Scenario.from_dict(data)
+
+    # -------------------------------------------------------------------------- checks
+    def validate(self) -> None:
+        """Cross-field checks (choices, ranges) with the key named in the message."""
+        c = self.controller
+        _choice("controller.kind", c.kind, CONTROLLERS)
+        _choice("controller.mode", c.mode, MODES)
+        _choice("controller.beta_mode", c.beta_mode, ("torque", "accel"))
+        _choice("controller.switching", c.switching, ("sign", "boundary-layer"))
+        _choice(
+            "controller.contact_feedforward", c.contact_feedforward, ("jacobian", "printed", "none")
+        )
+        _choice("hinf.g1", self.hinf.g1, ("linear", "nonlinear"))
+        s = self.simulation
+        _positive("simulation.duration_s", s.duration_s)
+        _positive("simulation.control_rate_hz", s.control_rate_hz)
+        _positive("simulation.rtol", s.rtol)
+        _positive("simulation.atol", s.atol)
+        _positive("simulation.metrics_window_s", s.metrics_window_s)
+        _positive("simulation.settling_band_N", s.settling_band_N)
+        _positive("wall.stiffness_N_m", self.wall.stiffness_N_m)
+        if self.wall.damping_N_s_m < 0:
+            raise ScenarioError("wall.damping_N_s_m must be >= 0 N s/m")
+        if self.wall.x0_m is None and (self.wall.point_m is None or self.wall.normal is None):
+            raise ScenarioError("[wall] needs x0_m (the paper's plane) or point_m and normal")
+        if self.reference.force_N < 0:
+            raise ScenarioError("reference.force_N must be >= 0 N (the wall can only push)")
+        _positive("hinf.rho", self.hinf.rho)
+        if self.hinf.gamma is not None:
+            _positive("hinf.gamma", self.hinf.gamma)
+        if not self.hinf.gamma_factor > 1.0:
+            raise ScenarioError(
+                f"hinf.gamma_factor must be > 1 (gamma = factor * gamma_min), got "
+                f"{self.hinf.gamma_factor}"
+            )
+        if self.hinf.epsilon < 0:
+            raise ScenarioError("hinf.epsilon must be >= 0")
+        _positive("controller.velocity_bandwidth_rad_s", c.velocity_bandwidth_rad_s)
+        if self.disturbances.w0_std_rad < 0:
+            raise ScenarioError("disturbances.w0_std_rad must be >= 0 rad")
+        if self.robot.model == "urdf" and self.robot.urdf is None:
+            raise ScenarioError("robot.model = 'urdf' needs robot.urdf = 'path/to.urdf'")
+        if self.robot.model != "pegasus" and self.robot.tip_frame is None:
+            raise ScenarioError(f"robot.model = {self.robot.model!r} needs robot.tip_frame")
+
+
+def _section_types() -> dict[str, type]:
+    return {
+        "simulation": SimulationSpec,
+        "robot": RobotSpec,
+        "wall": WallSpec,
+        "initial": InitialSpec,
+        "reference": ReferenceSpec,
+        "friction": FrictionSpec,
+        "controller": ControllerSpec,
+        "hinf": HinfSpec,
+        "disturbances": DisturbanceSpec,
+    }
+
+
+def _toml_key(field_name: str) -> str:
+    return field_name.rstrip("_")
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise ScenarioError(f"cannot write {v!r} to TOML")
+
+
+def _parse_section(cls: type, value: Any, where: str) -> Any:
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{where} must be a table of keys, got {type(value).__name__}")
+    hints = typing.get_type_hints(cls)
+    fields = {_toml_key(f.name): f.name for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, raw in value.items():
+        if key not in fields:
+            raise ScenarioError(f"{where}: unknown key {key!r}; valid keys: {', '.join(fields)}")
+        name = fields[key]
+        kwargs[name] = _coerce(raw, hints[name], f"{where} {key}")
+    return cls(**kwargs)
+
+
+def _coerce(raw: Any, tp: Any, where: str) -> Any:
+    origin = get_origin(tp)
+    if origin in (Union, types.UnionType):
+        args = [a for a in get_args(tp) if a is not type(None)]
+        return _coerce(raw, args[0], where)
+    if origin is tuple:
+        if not isinstance(raw, list | tuple):
+            raw = [raw]
+        (elem, _) = get_args(tp)
+        return tuple(_coerce(x, elem, where) for x in raw)
+    if tp is float:
+        if isinstance(raw, bool) or not isinstance(raw, int | float):
+            raise ScenarioError(f"{where} must be a number, got {raw!r}")
+        x = float(raw)
+        if not math.isfinite(x):
+            raise ScenarioError(f"{where} must be finite, got {raw!r}")
+        return x
+    if tp is int:
+        if isinstance(raw, bool) or not isinstance(raw, int):
+            raise ScenarioError(f"{where} must be an integer, got {raw!r}")
+        return raw
+    if tp is bool:
+        if not isinstance(raw, bool):
+            raise ScenarioError(f"{where} must be true or false, got {raw!r}")
+        return raw
+    if tp is str:
+        if not isinstance(raw, str):
+            raise ScenarioError(f"{where} must be a string, got {raw!r}")
+        return raw
+    raise ScenarioError(f"{where}: unsupported type {tp}")  # pragma: no cover
+
+
+def _choice(key: str, value: str, options: tuple[str, ...]) -> None:
+    if value not in options:
+        raise ScenarioError(f"{key} = {value!r} is not valid; choose one of {', '.join(options)}")
+
+
+def _positive(key: str, value: float) -> None:
+    if not (math.isfinite(value) and value > 0):
+        raise ScenarioError(f"{key} must be a finite number > 0, got {value!r}")
+
+
+def paper_scenario_path() -> Path:
+    """Path of the bundled paper scenario ``paper.toml``."""
+    try:
+        return Path(str(resources.files("pegasus.scenarios").joinpath("paper.toml")))
+    except ModuleNotFoundError:  # pragma: no cover - source tree on sys.path
+        return Path(__file__).resolve().parent / "scenarios" / "paper.toml"
+
+
+def paper_scenario() -> Scenario:
+    """The paper's experiment (Tables 1-2 plus the documented choices)."""
+    return Scenario.from_toml(paper_scenario_path())
+
+
+def load_scenario(path: str | Path | None = None) -> Scenario:
+    """A scenario file, or the paper's when ``path`` is None."""
+    return paper_scenario() if path is None else Scenario.from_toml(path)
+
+
+# ------------------------------------------------------------------------------ building
+@dataclass
+class ScenarioSetup:
+    """Everything a run needs, built from a scenario (SI units, radians)."""
+
+    scenario: Scenario
+    robot: Any
+    wall: Any
+    friction: Any
+    q0: FloatArray
+    v0: FloatArray
+    q_d: FloatArray
+    force_ref: float
+    controller: Any
+    synthesis: Any
+    kind: str
+    mode: str
+    torque_disturbance: Any
+    friction_disturbance: Any
+    sensor_noise: Any
+
+
+def build(
+    scenario: Scenario, *, controller: str | None = None, mode: str | None = None
+) -> ScenarioSetup:
+    """Build robot, wall, friction, set point, H-infinity design and controller.
+
+    Args:
+        scenario: the scenario.
+        controller: override of ``controller.kind`` (smc-hinf, smc, computed-torque, pd).
+        mode: override of ``controller.mode`` (output, full).
+    """
+    from pegasus.control.baselines import ComputedTorqueController, PDGravityController
+    from pegasus.control.hinf import hinf_synthesis, reduced_design_model
+    from pegasus.control.reference import check_initial_clearance, pegasus_desired_configuration
+    from pegasus.control.sliding_mode import SlidingModeController, SlidingModeGains
+    from pegasus.disturbances import Sinusoid, WhiteNoise
+    from pegasus.dynamics import DahlFriction, RobotModel, Wall, load_pegasus
+    from pegasus.observer.hinf_observer import HinfObserver
+
+    kind = controller or scenario.controller.kind
+    _choice("controller", kind, CONTROLLERS)
+    _choice("mode", mode or scenario.controller.mode, MODES)
+    md = cast(Literal["full", "output"], mode or scenario.controller.mode)
+    rs = scenario.robot
+    if rs.model == "pegasus":
+        robot = load_pegasus()
+        if rs.tip_frame is not None:
+            robot = robot.with_tip_frame(rs.tip_frame)
+    elif rs.model == "urdf":
+        robot = RobotModel.from_urdf(
+            str(rs.urdf),
+            str(rs.tip_frame),
+            package_dirs=rs.package_dirs,
+            locked_joints=rs.locked_joints,
+        )
+    else:
+        robot = RobotModel.from_example_robot_data(
+            rs.model, str(rs.tip_frame), locked_joints=rs.locked_joints
+        )
+    n = robot.n
+
+    def per_joint(key: str, values: tuple[float, ...]) -> tuple[float, ...]:
+        if len(values) == 1:
+            return values * n
+        if len(values) != n:
+            raise ScenarioError(f"{key} has {len(values)} entries; the robot has {n} joints")
+        return values
+
+    ws = scenario.wall
+    if ws.point_m is not None and ws.normal is not None:
+        wall = Wall(
+            point=ws.point_m, normal=ws.normal, stiffness=ws.stiffness_N_m, damping=ws.damping_N_s_m
+        )
+    else:
+        wall = Wall.paper(float(ws.x0_m), ws.stiffness_N_m, ws.damping_N_s_m)  # type: ignore[arg-type]
+    fs = scenario.friction
+    friction = None
+    if fs.enabled:
+        friction = DahlFriction(
+            per_joint("friction.sigma0", fs.sigma0),
+            per_joint("friction.sigma1", fs.sigma1),
+            per_joint("friction.coulomb", fs.coulomb),
+        )
+    q0 = np.radians(per_joint("initial.q_deg", scenario.initial.q_deg))
+    v0 = (
+        np.zeros(n)
+        if scenario.initial.v_deg_s is None
+        else np.radians(per_joint("initial.v_deg_s", scenario.initial.v_deg_s))
+    )
+    ref = scenario.reference
+    if ref.q_d_deg is not None:
+        q_d = np.radians(per_joint("reference.q_d_deg", ref.q_d_deg))
+    elif rs.model == "pegasus":
+        q_d = pegasus_desired_configuration(
+            ref.force_N, wall, q_d1=math.radians(ref.q_d1_deg), q_d3=math.radians(ref.q_d3_deg)
+        )
+    else:
+        raise ScenarioError(
+            "reference.q_d_deg is required for robots other than the Pegasus (eq 9 is the "
+            "Pegasus's closed form); give the desired joint angles in degrees"
+        )
+    if not ref.allow_initial_contact:
+        check_initial_clearance(robot, q0, wall)
+
+    Ts = 1.0 / scenario.simulation.control_rate_hz
+    cs = scenario.controller
+    synthesis = None
+    ctrl: Any
+    if kind in ("smc-hinf", "smc"):
+        gains = SlidingModeGains(
+            per_joint("controller.lambda", cs.lambda_),
+            per_joint("controller.mu", cs.mu),
+            per_joint("controller.nu", cs.nu),
+            per_joint("controller.beta", cs.beta),
+        )
+        attenuator = None
+        if kind == "smc-hinf":
+            hs = scenario.hinf
+            plant = reduced_design_model(
+                gains.nu, gains.mu, np.linalg.inv(robot.mass_matrix(q_d)), hs.rho
+            )
+            synthesis = hinf_synthesis(
+                plant, hs.gamma, gamma_factor=hs.gamma_factor, epsilon=hs.epsilon
+            )
+            minv = (lambda q: np.linalg.inv(robot.mass_matrix(q))) if hs.g1 == "nonlinear" else None
+            attenuator = HinfObserver(
+                synthesis,
+                q_d,
+                Ts,
+                g1=hs.g1,  # type: ignore[arg-type]
+                inverse_mass_matrix=minv,
+            )
+        ctrl = SlidingModeController(
+            robot,
+            q_d,
+            gains,
+            wall=wall,
+            friction=friction,
+            mode=md,
+            attenuator=attenuator,
+            beta_mode=cs.beta_mode,  # type: ignore[arg-type]
+            switching=cs.switching,  # type: ignore[arg-type]
+            boundary_layer=per_joint("controller.boundary_layer", cs.boundary_layer),
+            velocity_bandwidth=cs.velocity_bandwidth_rad_s,
+            contact_feedforward=cs.contact_feedforward,  # type: ignore[arg-type]
+            printed_law=cs.printed_law,
+        )
+    elif kind == "computed-torque":
+        ctrl = ComputedTorqueController(
+            robot,
+            q_d,
+            per_joint("controller.ct_kp", cs.ct_kp),
+            per_joint("controller.ct_kd", cs.ct_kd),
+            wall=wall,
+            friction=friction,
+            mode=md,
+            velocity_bandwidth=cs.velocity_bandwidth_rad_s,
+        )
+    else:
+        ctrl = PDGravityController(
+            robot,
+            q_d,
+            per_joint("controller.pd_kp", cs.pd_kp),
+            per_joint("controller.pd_kd", cs.pd_kd),
+            wall=wall,
+            force_ref=ref.force_N,
+            mode=md,
+            velocity_bandwidth=cs.velocity_bandwidth_rad_s,
+        )
+
+    ds = scenario.disturbances
+    w1 = w2 = w0 = None
+    amp1 = per_joint("disturbances.w1_amplitude_N_m", ds.w1_amplitude_N_m)
+    if any(a != 0 for a in amp1):
+        w1 = Sinusoid(
+            amp1,
+            ds.w1_omega_rad_s,
+            np.radians(per_joint("disturbances.w1_phase_deg", ds.w1_phase_deg)),
+        )
+    amp2 = per_joint("disturbances.w2_amplitude_N_m_s", ds.w2_amplitude_N_m_s)
+    if any(a != 0 for a in amp2):
+        w2 = Sinusoid(amp2, ds.w2_omega_rad_s)
+    if ds.w0_std_rad > 0:
+        w0 = WhiteNoise(ds.w0_std_rad, Ts, seed=ds.w0_seed, n=n)
+    return ScenarioSetup(
+        scenario,
+        robot,
+        wall,
+        friction,
+        q0,
+        v0,
+        q_d,
+        ref.force_N,
+        ctrl,
+        synthesis,
+        kind,
+        md,
+        w1,
+        w2,
+        w0,
+    )
+
+
+@dataclass
+class ScenarioRun:
+    """The outcome of `run_scenario`: the result, its metrics and the setup."""
+
+    setup: ScenarioSetup
+    result: Any
+    metrics: dict[str, Any]
+    error: PegasusError | None = None
+
+
+def run_scenario(
+    scenario: Scenario,
+    *,
+    controller: str | None = None,
+    mode: str | None = None,
+    duration: float | None = None,
+) -> ScenarioRun:
+    """Build and simulate a scenario; metrics per `pegasus.metrics.closed_loop_metrics`.
+
+    A diverged run raises `SimulationDiverged` with the partial result attached.
+    """
+    from pegasus.metrics import closed_loop_metrics
+    from pegasus.simulator import IntegratorOptions, simulate
+
+    if duration is not None:
+        _positive("--duration", duration)
+    setup = build(scenario, controller=controller, mode=mode)
+    sim = scenario.simulation
+    t0 = time.perf_counter()
+    result = simulate(
+        setup.robot,
+        q0=setup.q0,
+        v0=setup.v0,
+        duration=duration or sim.duration_s,
+        wall=setup.wall,
+        friction=setup.friction,
+        controller=setup.controller,
+        control_rate=sim.control_rate_hz,
+        torque_disturbance=setup.torque_disturbance,
+        friction_disturbance=setup.friction_disturbance,
+        sensor_noise=setup.sensor_noise,
+        options=IntegratorOptions(rtol=sim.rtol, atol=sim.atol),
+    )
+    result.info.setdefault("wall_time_s", time.perf_counter() - t0)
+    result.metadata.update(
+        {
+            "scenario": scenario.name,
+            "scenario_toml": scenario.to_toml(),
+            "controller": setup.kind,
+            "mode": setup.mode,
+            "q_d": setup.q_d.copy(),
+            "force_ref_N": setup.force_ref,
+        }
+    )
+    metrics = closed_loop_metrics(
+        result,
+        setup.q_d,
+        setup.force_ref,
+        window=sim.metrics_window_s,
+        settling_band=sim.settling_band_N,
+    )
+    if setup.synthesis is not None:
+        metrics["gamma"] = float(setup.synthesis.gamma)
+        metrics["gamma_min"] = float(setup.synthesis.gamma_min)
+    else:
+        metrics["gamma"] = None
+        metrics["gamma_min"] = None
+    metrics["controller"] = setup.kind
+    metrics["mode"] = setup.mode
+    return ScenarioRun(setup, result, metrics)

@@ -1,0 +1,1 @@
+"""Bundled scenario files (TOML): ``paper.toml`` is the paper's experiment."""
