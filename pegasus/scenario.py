@@ -83,12 +83,19 @@ class InitialSpec:
 
 @dataclass(frozen=True)
 class ReferenceSpec:
-    """[reference]: the desired force, and q_d1, q_d3 for eq (9) (or q_d given directly)."""
+    """[reference]: the desired force and how q_d is found.
+
+    q_d comes from eq (9) for the Pegasus, from inverse kinematics for other robots (the tip
+    pressed F_d / k into the wall at contact_point_m, by default the projection of the
+    initial tip position), or is given directly as q_d_deg.
+    """
 
     force_N: float = 25.0
     q_d1_deg: float = 0.0
     q_d3_deg: float = 0.0
     q_d_deg: tuple[float, ...] | None = None
+    contact_point_m: tuple[float, ...] | None = None
+    posture_weight: float = 1e-4
     allow_initial_contact: bool = False
 
 
@@ -144,7 +151,7 @@ class DisturbanceSpec:
     w1_phase_deg: tuple[float, ...] = (0.0, 90.0, 90.0)
     w0_std_rad: float = 0.0
     w0_seed: int = 0
-    w2_amplitude_N_m_s: tuple[float, ...] = (0.0, 0.0, 0.0)
+    w2_amplitude_N_m_s: tuple[float, ...] = (0.0,)
     w2_omega_rad_s: float = 1.0
 
 
@@ -395,12 +402,22 @@ def _positive(key: str, value: float) -> None:
         raise ScenarioError(f"{key} must be a finite number > 0, got {value!r}")
 
 
+def scenario_path(name: str) -> Path:
+    """Path of a bundled scenario by name: "paper", "ur5" or "panda"."""
+    try:
+        base = Path(str(resources.files("pegasus.scenarios")))
+    except ModuleNotFoundError:  # pragma: no cover - source tree on sys.path
+        base = Path(__file__).resolve().parent / "scenarios"
+    p = base / f"{name}.toml"
+    if not p.is_file():
+        known = sorted(f.stem for f in base.glob("*.toml"))
+        raise ScenarioError(f"no bundled scenario {name!r}; bundled: {', '.join(known)}")
+    return p
+
+
 def paper_scenario_path() -> Path:
     """Path of the bundled paper scenario ``paper.toml``."""
-    try:
-        return Path(str(resources.files("pegasus.scenarios").joinpath("paper.toml")))
-    except ModuleNotFoundError:  # pragma: no cover - source tree on sys.path
-        return Path(__file__).resolve().parent / "scenarios" / "paper.toml"
+    return scenario_path("paper")
 
 
 def paper_scenario() -> Scenario:
@@ -409,8 +426,13 @@ def paper_scenario() -> Scenario:
 
 
 def load_scenario(path: str | Path | None = None) -> Scenario:
-    """A scenario file, or the paper's when ``path`` is None."""
-    return paper_scenario() if path is None else Scenario.from_toml(path)
+    """A scenario file, a bundled scenario name ("ur5"), or the paper's when None."""
+    if path is None:
+        return paper_scenario()
+    p = Path(path)
+    if not p.exists() and p.suffix == "" and "/" not in str(path):
+        return Scenario.from_toml(scenario_path(str(path)))
+    return Scenario.from_toml(p)
 
 
 # ------------------------------------------------------------------------------ building
@@ -447,7 +469,11 @@ def build(
     """
     from pegasus.control.baselines import ComputedTorqueController, PDGravityController
     from pegasus.control.hinf import hinf_synthesis, reduced_design_model
-    from pegasus.control.reference import check_initial_clearance, pegasus_desired_configuration
+    from pegasus.control.reference import (
+        check_initial_clearance,
+        desired_configuration,
+        pegasus_desired_configuration,
+    )
     from pegasus.control.sliding_mode import SlidingModeController, SlidingModeGains
     from pegasus.disturbances import Sinusoid, WhiteNoise
     from pegasus.dynamics import DahlFriction, RobotModel, Wall, load_pegasus
@@ -511,10 +537,9 @@ def build(
             ref.force_N, wall, q_d1=math.radians(ref.q_d1_deg), q_d3=math.radians(ref.q_d3_deg)
         )
     else:
-        raise ScenarioError(
-            "reference.q_d_deg is required for robots other than the Pegasus (eq 9 is the "
-            "Pegasus's closed form); give the desired joint angles in degrees"
-        )
+        q_d = desired_configuration(robot, wall, ref.force_N, q_init=q0,
+                                    contact_point=ref.contact_point_m,
+                                    posture_weight=ref.posture_weight)
     if not ref.allow_initial_contact:
         check_initial_clearance(robot, q0, wall)
 

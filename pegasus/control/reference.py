@@ -121,3 +121,81 @@ def _paper_wall_x0(wall: Wall) -> float:
             f"is {np.round(wall.n, 6).tolist()}: use Wall.paper(x0, k)"
         )
     return float(wall.p[0])
+
+
+def desired_configuration(
+    robot: RobotModel,
+    wall: Wall,
+    force: float,
+    *,
+    q_init: ArrayLike,
+    contact_point: ArrayLike | None = None,
+    preferred: ArrayLike | None = None,
+    posture_weight: float = 1e-4,
+    tolerance: float = 1e-6,
+) -> FloatArray:
+    """q_d [rad] that presses any robot's tip ``force`` [N] into ``wall`` (F_d / k deep).
+
+    Solves  min ||p_tip(q) - p*||^2 + w ||q - q_pref||^2  within the URDF joint limits by
+    bounded nonlinear least squares (scipy's trust-region reflective method with the
+    Pinocchio Jacobian), where p* = c - (F_d / k) n is the contact point c (by default the
+    projection of the initial tip position onto the wall) pushed F_d / k along -n. The
+    posture term (weight w [m^2/rad^2], small) picks, among the arm's redundant solutions,
+    the one nearest the preferred posture (default ``q_init``).
+
+    Raises:
+        ForceUnreachable: if the best posture misses p* by more than ``tolerance`` [m]; the
+            message says by how much.
+    """
+    from scipy.optimize import least_squares
+
+    F = float(force)
+    if not math.isfinite(F) or F < 0:
+        raise ParameterError(f"desired force must be finite and >= 0 N, got {force!r}")
+    q0 = as_vector("q_init", q_init, robot.n)
+    q_pref = q0 if preferred is None else as_vector("preferred", preferred, robot.n)
+    p0 = robot.tip_position(q0)
+    if contact_point is None:
+        c = p0 - wall.gap(p0) * wall.n
+    else:
+        c = np.asarray(contact_point, dtype=float).reshape(3)
+        c = c - float(wall.n @ (c - wall.p)) * wall.n  # onto the plane
+    target = c - wall.desired_penetration(F) * wall.n
+    sw = math.sqrt(posture_weight)
+    lower, upper = _model_bounds(robot)
+    x0 = np.clip(q0, lower + 1e-9, upper - 1e-9)
+
+    def residual(q: FloatArray) -> FloatArray:
+        return np.concatenate([robot.tip_position(q) - target, sw * (q - q_pref)])
+
+    def jac(q: FloatArray) -> FloatArray:
+        return np.vstack([robot.tip_jacobian(q), sw * np.eye(robot.n)])
+
+    sol = least_squares(residual, x0, jac=jac, bounds=(lower, upper), method="trf",
+                        xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
+    q = np.asarray(sol.x)
+    # polish the position residual alone (the posture term biases it by O(w))
+    sol2 = least_squares(lambda x: robot.tip_position(x) - target, q,
+                         jac=lambda x: robot.tip_jacobian(x), bounds=(lower, upper),
+                         method="trf", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=500)
+    q = np.asarray(sol2.x)
+    miss = float(np.linalg.norm(robot.tip_position(q) - target))
+    if miss > tolerance:
+        raise ForceUnreachable(
+            f"cannot press {F:g} N on the wall at {np.round(c, 4).tolist()} m: the closest "
+            f"posture within the joint limits misses the target by {miss * 1e3:.3f} mm; move "
+            "the wall or the contact point closer, or lower the force"
+        )
+    return q
+
+
+def _model_bounds(robot: RobotModel) -> tuple[FloatArray, FloatArray]:
+    """Joint-limit box in model coordinates (only for the identity map; else unbounded)."""
+    n = robot.n
+    if not robot.coordinates.is_identity:
+        return np.full(n, -np.inf), np.full(n, np.inf)
+    lo = np.array([j.lower for j in robot.joints], dtype=float)
+    hi = np.array([j.upper for j in robot.joints], dtype=float)
+    bad = ~(np.isfinite(lo) & np.isfinite(hi) & (hi > lo))
+    lo[bad], hi[bad] = -np.inf, np.inf
+    return lo, hi

@@ -294,3 +294,40 @@ class SlidingModeController(Controller):
     def telemetry(self) -> dict[str, FloatArray]:
         """s, u_inf, the x3 and x4 used, and the model's contact force at the last sample."""
         return self._tele
+
+
+def default_gains(
+    robot: RobotModel,
+    q_d: ArrayLike,
+    *,
+    disturbance_bound: float | Sequence[float] = 0.1,
+    sample_time: float = 1e-3,
+) -> tuple[SlidingModeGains, FloatArray]:
+    """Sensible per-joint gains for any robot, and the predicted quasi-sliding band.
+
+    Rules (documented in the README, "Your own robot"):
+
+    * nu_i = omega^2, mu_i = 2 zeta omega with omega = 4 rad/s, zeta = 1.125: Table 2's
+      elbow pair (16, 9), overdamped sliding dynamics (poles -2.44, -6.56 1/s), so the tip
+      does not overshoot toward the wall;
+    * lambda_i = min(30, 0.1 / Ts) 1/s: Table 2's value, kept well inside the discrete
+      stability limit lambda Ts < 2;
+    * beta_i = 2 N_i [N m]: the reaching condition beta_i > N_i (torque reading, E19) with a
+      margin of 2 for the disturbance bound N_i.
+
+    The returned band a_i = Ts sum_j |(M^-1(q_d) beta)_ij| / (2 - lambda_i Ts) [rad/s] is the
+    amplitude of the sampled sign's limit cycle in s (notes "Sampled-data"): a robot with
+    light distal links (large M^-1) chatters more for the same beta.
+    """
+    n = robot.n
+    qd = as_vector("q_d", q_d, n)
+    N = np.asarray(_gain("disturbance_bound", disturbance_bound, n, unit="N m"))
+    if not (sample_time > 0 and np.isfinite(sample_time)):
+        raise ParameterError(f"sample_time must be > 0 s, got {sample_time!r}")
+    omega, zeta = 4.0, 1.125
+    lam = min(30.0, 0.1 / sample_time)
+    gains = SlidingModeGains((lam,) * n, (2 * zeta * omega,) * n, (omega * omega,) * n,
+                             tuple(2.0 * N))
+    Minv = np.linalg.inv(robot.mass_matrix(qd))
+    band = sample_time * np.abs(Minv * (2.0 * N)[None, :]).sum(axis=1) / (2 - lam * sample_time)
+    return gains, band

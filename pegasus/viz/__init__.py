@@ -16,3 +16,17 @@ def show_result(result: SimulationResult, **kwargs: Any) -> Any:
     from pegasus.viz.meshcat_viewer import show_result as _show
 
     return _show(result, **kwargs)
+
+
+def export_html(result: SimulationResult, path: Any, **kwargs: Any) -> Any:
+    """Write a self-contained HTML animation (see `pegasus.viz.meshcat_viewer.export_html`)."""
+    from pegasus.viz.meshcat_viewer import export_html as _export
+
+    return _export(result, path, **kwargs)
+
+
+def plot_result(result: SimulationResult, path: Any = None, **kwargs: Any) -> Any:
+    """Compose the result's matplotlib figure (see `pegasus.viz.figures.plot_result`)."""
+    from pegasus.viz.figures import plot_result as _plot
+
+    return _plot(result, path, **kwargs)
