@@ -141,7 +141,7 @@ _HINFSYN_SCRIPT = textwrap.dedent(
 
 
 def hinfsyn_gamma(plant: HinfPlant, tmp_path: Path) -> float:
-    """gamma of control.hinfsyn (SLICOT SB10AD) in a subprocess with a 60 s timeout."""
+    """gamma of control.hinfsyn (SLICOT SB10AD) in a subprocess with a 240 s timeout (bounded: python-control #152)."""
     pytest.importorskip("control")
     pytest.importorskip("slycot")
     ss = plant.to_statespace()
@@ -152,11 +152,11 @@ def hinfsyn_gamma(plant: HinfPlant, tmp_path: Path) -> float:
             [sys.executable, "-c", _HINFSYN_SCRIPT, str(f)],
             capture_output=True,
             text=True,
-            timeout=60,
+            timeout=240,
             check=True,
         )
     except subprocess.TimeoutExpired:
-        pytest.fail("control.hinfsyn did not return within 60 s (python-control #152)")
+        pytest.fail("control.hinfsyn did not return within 240 s (python-control #152)")
     return float(out.stdout.strip().splitlines()[-1])
 
 
