@@ -5,7 +5,7 @@ reduce rebounds in a mechanical system with a position constraint", as a framewo
 URDF. See the README for the ten-line tour.
 """
 
-from pegasus import errors
+from pegasus import errors, viz
 from pegasus.control.base import Controller, Measurement
 from pegasus.disturbances import Sinusoid, WhiteNoise, paper_torque_disturbance
 from pegasus.dynamics import (
@@ -16,6 +16,7 @@ from pegasus.dynamics import (
     load_pegasus,
     pegasus_urdf_path,
 )
+from pegasus.scenario import Scenario, load_scenario, paper_scenario, run_scenario
 from pegasus.simulator import (
     ContactEvent,
     IntegratorOptions,
@@ -27,6 +28,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "ContactEvent",
+    "Scenario",
     "Controller",
     "CoordinateMap",
     "DahlFriction",
@@ -40,6 +42,10 @@ __all__ = [
     "__version__",
     "errors",
     "load_pegasus",
+    "load_scenario",
+    "paper_scenario",
+    "run_scenario",
+    "viz",
     "paper_torque_disturbance",
     "pegasus_urdf_path",
     "simulate",
