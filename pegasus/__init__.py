@@ -5,10 +5,14 @@ reduce rebounds in a mechanical system with a position constraint", as a framewo
 URDF. See the README for the ten-line tour.
 """
 
-from pegasus import errors, viz
-from pegasus.control.base import Controller, Measurement
-from pegasus.disturbances import Sinusoid, WhiteNoise, paper_torque_disturbance
-from pegasus.dynamics import (
+from pegasus._blas import limit_blas_threads
+
+limit_blas_threads()
+
+from pegasus import errors, viz  # noqa: E402
+from pegasus.control.base import Controller, Measurement  # noqa: E402
+from pegasus.disturbances import Sinusoid, WhiteNoise, paper_torque_disturbance  # noqa: E402
+from pegasus.dynamics import (  # noqa: E402
     CoordinateMap,
     DahlFriction,
     RobotModel,
@@ -16,8 +20,8 @@ from pegasus.dynamics import (
     load_pegasus,
     pegasus_urdf_path,
 )
-from pegasus.scenario import Scenario, load_scenario, paper_scenario, run_scenario
-from pegasus.simulator import (
+from pegasus.scenario import Scenario, load_scenario, paper_scenario, run_scenario  # noqa: E402
+from pegasus.simulator import (  # noqa: E402
     ContactEvent,
     IntegratorOptions,
     SimulationResult,
