@@ -124,11 +124,22 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             scenario, controller=args.controller, mode=args.mode, duration=args.duration
         )
     except SimulationDiverged as exc:
+        if args.save and exc.result is not None:
+            from pegasus.results import save_result
+
+            save_result(exc.result, args.save)  # the partial trajectory, status "diverged"
         if args.json and exc.result is not None:
             from pegasus.metrics import basic_metrics
 
             _print_json(basic_metrics(exc.result) | {"error": _one_line(exc)}, args.json)
         raise
+    if args.save:
+        from pegasus.results import save_result
+
+        for key in ("gamma", "gamma_min"):
+            if run.metrics.get(key) is not None:
+                run.result.metadata[key] = run.metrics[key]
+        save_result(run.result, args.save)
     metrics = {k: run.metrics.get(k) for k in JSON_KEYS}
     metrics["scenario"] = scenario.name
     metrics["q_d_rad"] = run.setup.q_d.tolist()
@@ -174,9 +185,83 @@ def _print_summary(m: dict[str, Any], args: argparse.Namespace) -> None:
     if m["gamma"] is not None:
         print(f"  H-infinity gamma {m['gamma']:.6g} (gamma_min {m['gamma_min']:.6g})")
     print(f"  wall time {m['wall_time_s']:.3g} s ({m['real_time_factor']:.3g}x real time)")
+    for flag, what in (
+        (args.plot, "figure"),
+        (args.html, "animation"),
+        (getattr(args, "save", None), "result"),
+    ):
+        if flag:
+            print(f"  wrote {what} {flag}")
+
+
+# ----------------------------------------------------------------------------- replay
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from pegasus.metrics import basic_metrics, closed_loop_metrics
+    from pegasus.results import load_result
+
+    result = load_result(args.result)
+    md = result.metadata
+    diverged = result.status != "ok"
+    if md.get("q_d") is not None and md.get("force_ref_N") is not None and len(result.t):
+        window, band = _metric_settings(md.get("scenario_toml"))
+        m = closed_loop_metrics(
+            result, md["q_d"], float(md["force_ref_N"]), window=window, settling_band=band
+        )
+    else:
+        m = basic_metrics(result)
+    for key in ("gamma", "gamma_min", "controller", "mode"):
+        m.setdefault(key, md.get(key))
+    metrics: dict[str, Any] = {k: m.get(k) for k in JSON_KEYS}
+    metrics["scenario"] = md.get("scenario", "-")
+    q_d = md.get("q_d")
+    metrics["q_d_rad"] = None if q_d is None else [float(x) for x in q_d]
+    metrics["events"] = [
+        {"kind": e.kind, "time_s": e.time, "normal_velocity_m_s": e.normal_velocity}
+        for e in result.events
+    ]
+    if args.plot:
+        from pegasus.viz.figures import plot_result
+
+        plot_result(result, args.plot, allow_diverged=diverged)
+    if args.html:
+        from pegasus.viz.meshcat_viewer import export_html
+
+        export_html(result, args.html, allow_diverged=diverged)
+    if args.json:
+        _print_json(metrics, args.json)
+    if args.json == "-":
+        return 0
+    saved = md.get("result_file", {})
+    print(
+        f"result {args.result}: scenario {metrics['scenario']}, status {result.status}, "
+        f"saved {saved.get('created_utc', '-')} by pegasus "
+        f"{(saved.get('versions') or {}).get('pegasus', '-')}"
+    )
+    print(
+        f"  {metrics['duration_s']:g} s at {metrics['control_rate_hz']:g} Hz, contacts "
+        f"{metrics['contacts']}, rebounds {metrics['rebounds']}, peak force "
+        f"{metrics['peak_force_N']:.4g} N"
+    )
+    if metrics.get("final_force_N") is not None:
+        print(f"  final force {metrics['final_force_N']:.4f} N")
     for flag, what in ((args.plot, "figure"), (args.html, "animation")):
         if flag:
             print(f"  wrote {what} {flag}")
+    return 0
+
+
+def _metric_settings(scenario_toml: Any) -> tuple[float, float]:
+    """(metrics_window_s, settling_band_N) of a stored scenario, or the defaults."""
+    from pegasus.scenario import Scenario, SimulationSpec
+
+    default = SimulationSpec()
+    if isinstance(scenario_toml, str):
+        try:
+            sim = Scenario.from_toml_text(scenario_toml).simulation
+            return sim.metrics_window_s, sim.settling_band_N
+        except PegasusError:
+            pass
+    return default.metrics_window_s, default.settling_band_N
 
 
 # ----------------------------------------------------------------------------- compare
@@ -186,19 +271,27 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     rows = []
+    results = {}
     for kind in args.controllers.split(","):
         for mode in args.modes.split(","):
             try:
-                m = run_scenario(
+                run = run_scenario(
                     scenario, controller=kind.strip(), mode=mode.strip(), duration=args.duration
-                ).metrics
+                )
+                m = run.metrics
                 rows.append({k: m.get(k) for k in JSON_KEYS})
+                results[f"{kind.strip()} ({mode.strip()})"] = run.result
             except _Err as exc:
                 rows.append(
                     {"controller": kind, "mode": mode, "status": "failed", "error": _one_line(exc)}
                 )
     if args.json:
         _print_json(rows, args.json)
+    if args.plot and results:
+        from pegasus.viz.figures import plot_result
+
+        first = next(iter(results.values()))
+        plot_result(first, args.plot, comparison=results)
     if args.json == "-":
         return 0
     print(
@@ -296,7 +389,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH|-", help="write the metrics as JSON (- = stdout)")
     p.add_argument("--plot", metavar="PNG", help="write the paper's figures to a PNG file")
     p.add_argument("--html", metavar="HTML", help="write a self-contained Meshcat animation")
+    p.add_argument(
+        "--save", metavar="PATH", help="write the result to a .npz file (see `pegasus replay`)"
+    )
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("replay", help="re-render a saved result (.npz) without re-simulating")
+    p.add_argument("result", metavar="RESULT.npz", help="a file written by simulate --save")
+    p.add_argument("--json", metavar="PATH|-", help="write the metrics as JSON (- = stdout)")
+    p.add_argument("--plot", metavar="PNG", help="write the paper's figures to a PNG file")
+    p.add_argument("--html", metavar="HTML", help="write a self-contained Meshcat animation")
+    p.set_defaults(func=_cmd_replay)
 
     p = sub.add_parser("compare", help="run every controller and mode on a scenario: table")
     p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml")
@@ -308,12 +411,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--modes", default="output,full", help="comma-separated modes")
     p.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
     p.add_argument("--json", metavar="PATH|-", help="write the rows as JSON (- = stdout)")
+    p.add_argument("--plot", metavar="PNG", help="write the comparison figure to a PNG file")
     p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser("synth", help="H-infinity synthesis of a scenario (gamma_min, checks)")
     p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml")
     p.add_argument("--json", metavar="PATH|-", help="write the design as JSON (- = stdout)")
     p.set_defaults(func=_cmd_synth)
+    from pegasus.study.cli import add_commands as _add_study_commands
+
+    _add_study_commands(sub)
     return parser
 
 

@@ -111,7 +111,12 @@ class FrictionSpec:
 
 @dataclass(frozen=True)
 class ControllerSpec:
-    """[controller]: which law, which mode, and its gains."""
+    """[controller]: which law, which mode, its gains, and its model of the wall.
+
+    ``model_stiffness_scale`` and ``model_wall_offset_m`` make the controller's wall model
+    wrong (k_model = scale k, plane moved by the offset along -n, into the wall): the set
+    point q_d and the feed-forward -tau_c use the model, the plant uses the true wall.
+    """
 
     kind: str = "smc-hinf"
     mode: str = "output"
@@ -129,6 +134,8 @@ class ControllerSpec:
     pd_kd: tuple[float, ...] = (1.24, 1.23, 0.54)
     ct_kp: tuple[float, ...] = (289.0, 286.0, 286.0)
     ct_kd: tuple[float, ...] = (47.0, 39.0, 39.0)
+    model_stiffness_scale: float = 1.0
+    model_wall_offset_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -298,6 +305,11 @@ class Scenario:
         _positive("hinf.rho", self.hinf.rho)
         if self.hinf.gamma is not None:
             _positive("hinf.gamma", self.hinf.gamma)
+            if self.hinf.gamma > MAX_GAMMA:
+                raise ScenarioError(
+                    f"hinf.gamma = {self.hinf.gamma!r} is above {MAX_GAMMA:g} (the synthesis "
+                    "searches gamma up to there); omit it to use gamma_factor * gamma_min"
+                )
         if not self.hinf.gamma_factor > 1.0:
             raise ScenarioError(
                 f"hinf.gamma_factor must be > 1 (gamma = factor * gamma_min), got "
@@ -308,6 +320,11 @@ class Scenario:
         _positive("controller.velocity_bandwidth_rad_s", c.velocity_bandwidth_rad_s)
         if self.disturbances.w0_std_rad < 0:
             raise ScenarioError("disturbances.w0_std_rad must be >= 0 rad")
+        if self.disturbances.w0_seed < 0:
+            raise ScenarioError(
+                f"disturbances.w0_seed must be an integer >= 0, got {self.disturbances.w0_seed}"
+            )
+        _sample_budget("simulation.duration_s", s.duration_s, s.control_rate_hz)
         if self.robot.model == "urdf" and self.robot.urdf is None:
             raise ScenarioError("robot.model = 'urdf' needs robot.urdf = 'path/to.urdf'")
         if self.robot.model != "pegasus" and self.robot.tip_frame is None:
@@ -395,6 +412,20 @@ def _coerce(raw: Any, tp: Any, where: str) -> Any:
 def _choice(key: str, value: str, options: tuple[str, ...]) -> None:
     if value not in options:
         raise ScenarioError(f"{key} = {value!r} is not valid; choose one of {', '.join(options)}")
+
+
+MAX_CONTROL_SAMPLES = 1e9  # a run longer than this is a typo, not an experiment
+MAX_GAMMA = 1e12  # the H-infinity search bound (gamma**2 must not overflow)
+
+
+def _sample_budget(key: str, duration: float, rate: float) -> None:
+    samples = duration * rate
+    if not samples <= MAX_CONTROL_SAMPLES:
+        raise ScenarioError(
+            f"{key} = {duration!r} s at simulation.control_rate_hz = {rate!r} Hz is "
+            f"{samples:.3g} control samples (more than {MAX_CONTROL_SAMPLES:.0e}); shorten the "
+            "run or lower the rate"
+        )
 
 
 def _positive(key: str, value: float) -> None:
@@ -515,6 +546,13 @@ def build(
         )
     else:
         wall = Wall.paper(float(ws.x0_m), ws.stiffness_N_m, ws.damping_N_s_m)  # type: ignore[arg-type]
+    cs0 = scenario.controller
+    _positive("controller.model_stiffness_scale", cs0.model_stiffness_scale)
+    model_wall = wall
+    if cs0.model_stiffness_scale != 1.0 or cs0.model_wall_offset_m != 0.0:
+        model_wall = Wall(point=wall.p - cs0.model_wall_offset_m * wall.n, normal=wall.n,
+                          stiffness=wall.stiffness * cs0.model_stiffness_scale,
+                          damping=wall.damping)
     fs = scenario.friction
     friction = None
     if fs.enabled:
@@ -534,10 +572,11 @@ def build(
         q_d = np.radians(per_joint("reference.q_d_deg", ref.q_d_deg))
     elif rs.model == "pegasus":
         q_d = pegasus_desired_configuration(
-            ref.force_N, wall, q_d1=math.radians(ref.q_d1_deg), q_d3=math.radians(ref.q_d3_deg)
+            ref.force_N, model_wall, q_d1=math.radians(ref.q_d1_deg),
+            q_d3=math.radians(ref.q_d3_deg),
         )
     else:
-        q_d = desired_configuration(robot, wall, ref.force_N, q_init=q0,
+        q_d = desired_configuration(robot, model_wall, ref.force_N, q_init=q0,
                                     contact_point=ref.contact_point_m,
                                     posture_weight=ref.posture_weight)
     if not ref.allow_initial_contact:
@@ -575,7 +614,7 @@ def build(
             robot,
             q_d,
             gains,
-            wall=wall,
+            wall=model_wall,
             friction=friction,
             mode=md,
             attenuator=attenuator,
@@ -592,7 +631,7 @@ def build(
             q_d,
             per_joint("controller.ct_kp", cs.ct_kp),
             per_joint("controller.ct_kd", cs.ct_kd),
-            wall=wall,
+            wall=model_wall,
             friction=friction,
             mode=md,
             velocity_bandwidth=cs.velocity_bandwidth_rad_s,
@@ -603,7 +642,7 @@ def build(
             q_d,
             per_joint("controller.pd_kp", cs.pd_kp),
             per_joint("controller.pd_kd", cs.pd_kd),
-            wall=wall,
+            wall=model_wall,
             force_ref=ref.force_N,
             mode=md,
             velocity_bandwidth=cs.velocity_bandwidth_rad_s,
@@ -668,6 +707,7 @@ def run_scenario(
 
     if duration is not None:
         _positive("--duration", duration)
+        _sample_budget("--duration", duration, scenario.simulation.control_rate_hz)
     setup = build(scenario, controller=controller, mode=mode)
     sim = scenario.simulation
     t0 = time.perf_counter()

@@ -87,3 +87,19 @@ def test_missing_file():
     """A missing scenario file is a ScenarioError."""
     with pytest.raises(ScenarioError, match="does not exist"):
         Scenario.from_toml("/no/such/scenario.toml")
+
+
+@pytest.mark.slow
+def test_controller_wall_model_errors_shift_the_force():
+    """A controller that believes k is 10 % higher presses F_d / (1.1 k) deep: the real force
+    is F_d / 1.1 = 22.7 N (within 0.5 N after 3 s); a wall believed 2 mm deeper adds
+    k * 2 mm = 2 N."""
+    from pegasus.scenario import run_scenario
+
+    base = paper_scenario().replace(**{"controller.mode": "full"})
+    stiff = base.replace(**{"controller.model_stiffness_scale": 1.1})
+    deep = base.replace(**{"controller.model_wall_offset_m": 0.002})
+    f_stiff = run_scenario(stiff, duration=3.0).metrics["final_force_N"]
+    f_deep = run_scenario(deep, duration=3.0).metrics["final_force_N"]
+    assert f_stiff == pytest.approx(25.0 / 1.1, abs=0.5)
+    assert f_deep == pytest.approx(27.0, abs=0.5)

@@ -839,6 +839,9 @@ class HinfSynthesis:
         }
 
 
+MAX_GAMMA = 1e12  # largest attenuation level searched or accepted (gamma^2 must not overflow)
+
+
 def _bisect_gamma_min(plant: HinfPlant, rtol: float) -> float:
     """Bracket then bisect (geometrically) the smallest feasible gamma."""
     g = 1.0
@@ -915,8 +918,11 @@ def hinf_synthesis(
         raise ParameterError(f"epsilon must be finite and >= 0, got {epsilon}")
     if not 0 < rtol <= 1e-2:
         raise ParameterError(f"rtol must be in (0, 1e-2], got {rtol}")
-    if gamma is not None and not (math.isfinite(gamma) and gamma > 0):
-        raise ParameterError(f"gamma must be finite and > 0, got {gamma}")
+    if gamma is not None and not (math.isfinite(gamma) and 0 < gamma <= MAX_GAMMA):
+        raise ParameterError(
+            f"gamma must be finite, > 0 and <= {MAX_GAMMA:g} (gamma^2 must stay representable), "
+            f"got {gamma}; omit it to use gamma_factor * gamma_min"
+        )
 
     report = pbh_report(plant)
     if not (report.stabilizable and report.detectable):

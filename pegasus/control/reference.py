@@ -74,7 +74,16 @@ def pegasus_desired_configuration(
         )
     arg = (F / wall.stiffness + x0) / (params.l1 * c1) - params.l2 * math.cos(q_d3) / params.l1
     f_max = pegasus_max_force(wall, q_d1, q_d3, params)
-    if not -1.0 <= arg <= 1.0:
+    if arg < -1.0:
+        f_min = wall.stiffness * ((params.l2 * math.cos(q_d3) - params.l1) * c1 - x0)
+        raise ForceUnreachable(
+            f"desired force {F:g} N is unreachable (eq 9 argument {arg:.6g} < -1): the wall at "
+            f"x0 = {x0:.4g} m is so close (or behind the base) that the arm folded back still "
+            f"presses at least {f_min:.4g} N; move the wall away (x0 > 0 in front of the arm) "
+            "or raise the force",
+            max_force=max(f_max, 0.0),
+        )
+    if arg > 1.0:
         if f_max <= 0:
             hint = (
                 f"the wall at x0 = {x0:.4g} m is beyond the arm's reach "
