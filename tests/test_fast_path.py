@@ -15,13 +15,15 @@ import pytest
 
 import pegasus
 from pegasus import DahlFriction, IntegratorOptions, Wall, simulate
-from pegasus import simulator as S
 from pegasus.control.hinf import hinf_synthesis, reduced_design_model
 from pegasus.control.reference import pegasus_desired_configuration
 from pegasus.control.sliding_mode import SlidingModeController, SlidingModeGains
+from pegasus.integration import kernels as K
+from pegasus.integration.kernel_params import _kernel_params
+from pegasus.integration.plant import _Plant
 from pegasus.observer.hinf_observer import HinfObserver
 
-HAS_NUMBA = S.numba_available()
+HAS_NUMBA = K.numba_available()
 METHODS = ["fast"] + (["compiled"] if HAS_NUMBA else [])
 STATE_ATOL = 1e-9
 EVENT_ATOL = 1e-9
@@ -88,9 +90,9 @@ def test_compiled_rhs_matches_pinocchio(pegasus_robot, rng):
     """The numba articulated-body kernel equals the Pinocchio right-hand side (1e-10)."""
     wall = Wall.paper(0.45, 1000.0, damping=3.0)
     fr = DahlFriction((0.05, 0.05, 0.02), (10.0, 10.0, 5.0), (0.1, 0.1, 0.05))
-    plant = S._Plant(pegasus_robot, wall, fr, pegasus.paper_torque_disturbance(), None)
-    P = S._kernel_params(plant)
-    k = S._compiled()
+    plant = _Plant(pegasus_robot, wall, fr, pegasus.paper_torque_disturbance(), None)
+    P = _kernel_params(plant)
+    k = K._compiled()
     out = np.zeros(9)
     for _ in range(50):
         y = rng.uniform(-1.5, 1.5, 9)
@@ -119,7 +121,7 @@ def test_hermite_root_matches_numpy_roots():
     for _ in range(200):
         p0, p1 = rng.uniform(0.01, 1), -rng.uniform(0.01, 1)
         m0, m1 = rng.normal(size=2)
-        s = S._KERNELS.get("_hermite_root_py", S._hermite_root)(p0, p1, m0, m1)
+        s = K._KERNELS.get("_hermite_root_py", K._hermite_root)(p0, p1, m0, m1)
         c = [2 * p0 + m0 - 2 * p1 + m1, -3 * p0 - 2 * m0 + 3 * p1 - m1, m0, p0]
         real = [r.real for r in np.roots(c) if abs(r.imag) < 1e-9 and 0 < r.real < 1]
         assert s == pytest.approx(min(real), abs=1e-12)

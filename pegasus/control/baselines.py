@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pegasus.control.base import Controller, Measurement
-from pegasus.control.sliding_mode import _gain
+from pegasus.control.sliding_mode import _gain, _measured
 from pegasus.dynamics.contact import Wall, contact_torque
 from pegasus.dynamics.friction import DahlFriction
 from pegasus.dynamics.model import RobotModel, as_vector
@@ -133,16 +133,20 @@ class ComputedTorqueController(Controller):
 
     def torque(self, measurement: Measurement) -> FloatArray:
         """The computed torque [N m], shape (n,)."""
-        q = measurement.q
-        x3, x4 = self._estimator.update(measurement)
+        robot = self.robot
+        q = _measured("measurement.q", measurement.q, self.n)
+        x3, x4 = self._estimator._update_unchecked(measurement, q)
+        if self._estimator.mode == "full":
+            x3 = _measured("measurement.v", x3, self.n)
         tau_c = np.zeros(self.n)
         if self.wall is not None:
-            _, tau_c = contact_torque(self.robot, q, self.wall)
+            _, tau_c = contact_torque(robot, q, self.wall)
         a_ref = -self.kp * (q - self.q_d) - self.kd * x3
         self._tele = {"x3_hat": x3, "x4_hat": x4}
+        qu = robot._to_urdf(q)  # validated above: the unchecked model terms (same values)
         return np.asarray(
-            self.robot.mass_matrix(q) @ a_ref
-            + self.robot.nonlinear_effects(q, x3)
+            robot._mass_matrix_u(qu) @ a_ref
+            + robot._nonlinear_effects_u(qu, robot._to_urdf(x3))
             + self._sigma0 * x3
             + x4
             - tau_c

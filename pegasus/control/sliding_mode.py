@@ -28,7 +28,9 @@ driven by it, as on the rig.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
@@ -36,10 +38,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pegasus.control.base import Controller, Measurement
-from pegasus.dynamics.contact import Wall, contact_torque, printed_eq7_torque
+from pegasus.dynamics.contact import Wall, printed_eq7_torque
 from pegasus.dynamics.friction import DahlFriction
 from pegasus.dynamics.model import RobotModel, as_vector
-from pegasus.errors import ParameterError
+from pegasus.errors import ParameterError, ShapeError
 from pegasus.observer.joint_state import JointStateEstimator
 
 FloatArray = NDArray[np.float64]
@@ -55,6 +57,39 @@ class Attenuator(Protocol):
     def update(self, q_meas: ArrayLike) -> FloatArray:
         """u_inf [rad/s^2] for this sample from the measured q [rad]; then advance."""
         ...
+
+
+def _measured(name: str, x: ArrayLike, n: int) -> FloatArray:
+    """``x`` as a finite float array of shape (n,), or `ShapeError` (one cheap test).
+
+    x @ x is finite exactly when every entry is (barring overflow of a huge but finite x,
+    which falls through to the full check).
+    """
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
+        if math.isfinite(x @ x):
+            return x
+    arr = np.asarray(x, dtype=float)
+    if arr.shape != (n,):
+        raise ShapeError(f"{name} must have shape ({n},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ShapeError(f"{name} has non-finite entries {arr.tolist()}")
+    return arr
+
+
+def _unchecked_update(att: Attenuator) -> Callable[[FloatArray], FloatArray] | None:
+    """The observer's unchecked update if ``att`` is a plain `HinfObserver`, else None.
+
+    A subclass or an instance that overrides ``update`` keeps its own ``update``.
+    """
+    mod = sys.modules.get("pegasus.observer.hinf_observer")
+    if (
+        mod is not None
+        and type(att).update is mod.HinfObserver.update
+        and "update" not in getattr(att, "__dict__", {})
+    ):
+        fast: Callable[[FloatArray], FloatArray] = att._update_unchecked  # type: ignore[attr-defined]
+        return fast
+    return None
 
 
 def _gain(
@@ -224,6 +259,8 @@ class SlidingModeController(Controller):
         self._ts = 0.0
         self._tele: dict[str, FloatArray] = {}
         self._estimator = JointStateEstimator(self.n, mode, friction, velocity_bandwidth)
+        self._att_seen: Attenuator | None = None
+        self._att_fast: Callable[[FloatArray], FloatArray] | None = None
 
     # ----------------------------------------------------------------------------------
     def reset(self, measurement: Measurement) -> None:
@@ -246,14 +283,29 @@ class SlidingModeController(Controller):
         return np.clip(s / self.phi, -1.0, 1.0)
 
     def torque(self, measurement: Measurement) -> FloatArray:
-        """The law (13) at this sample [N m], shape (n,); advances x1, eta and observers."""
-        q = measurement.q
+        """The law (13) at this sample [N m], shape (n,); advances x1, eta and observers.
+
+        The measurement is validated once here (finite, shape (n,)); the model and the
+        observers are then called through their unchecked private methods, with q mapped to
+        URDF coordinates once (same arithmetic as the public methods, so the same torque).
+        """
+        n = self.n
+        robot = self.robot
+        q = _measured("measurement.q", measurement.q, n)
         x2 = q - self.q_d
-        x3, x4 = self._estimator.update(measurement)
-        if self.attenuator is not None:
-            u_inf = np.asarray(self.attenuator.update(q), dtype=float)
+        x3, x4 = self._estimator._update_unchecked(measurement, q)
+        if self.mode == "full":
+            x3 = _measured("measurement.v", x3, n)
+        att = self.attenuator
+        if att is None:
+            u_inf = np.zeros(n)
         else:
-            u_inf = np.zeros(self.n)
+            if att is not self._att_seen:
+                self._att_seen, self._att_fast = att, _unchecked_update(att)
+            if self._att_fast is not None:
+                u_inf = self._att_fast(q)
+            else:
+                u_inf = np.asarray(att.update(q), dtype=float)
         s = self.sliding_surface(x2, x3)
         sw = self._switch(s)
         if self.printed_law:
@@ -262,13 +314,14 @@ class SlidingModeController(Controller):
             inner = self._nu * x2 + self._mu * x3 - u_inf + self._lam * s
         if self.beta_mode == "accel":
             inner = inner + self._beta * sw
-        F, tau_c = self._contact(q)
+        qu = robot._to_urdf(q)
+        F, tau_c = self._contact(q, qu)
         u = (
-            self.robot.nonlinear_effects(q, x3)
+            robot._nonlinear_effects_u(qu, robot._to_urdf(x3))
             + self._sigma0 * x3
             + x4
             - tau_c
-            - self.robot.mass_matrix(q) @ inner
+            - robot._mass_matrix_u(qu) @ inner
         )
         if self.beta_mode == "torque":
             u = u - self._beta * sw
@@ -284,12 +337,17 @@ class SlidingModeController(Controller):
         }
         return np.asarray(u)
 
-    def _contact(self, q: FloatArray) -> tuple[float, FloatArray]:
+    def _contact(self, q: FloatArray, qu: FloatArray) -> tuple[float, FloatArray]:
+        """F [N] and tau_c [N m] of `contact_torque` (q validated, qu = T q)."""
         if self.wall is None or self.contact_feedforward == "none":
             return 0.0, np.zeros(self.n)
         if self.contact_feedforward == "printed":
             return printed_eq7_torque(self.robot, q, self.wall)
-        return contact_torque(self.robot, q, self.wall)
+        wall = self.wall
+        F = wall.force_magnitude(wall.gap(self.robot._tip_position_u(qu)))
+        if F == 0.0:
+            return 0.0, np.zeros(self.n)
+        return F, self.robot._tip_jacobian_u(qu).T @ (F * wall.n)
 
     def telemetry(self) -> dict[str, FloatArray]:
         """s, u_inf, the x3 and x4 used, and the model's contact force at the last sample."""

@@ -278,8 +278,12 @@ class HinfObserver:
             u_inf [rad/s^2], shape (n,), from the current xi (apply it over the coming
             sample); xi is then advanced by Ts with y = q_meas - q_d held.
         """
-        y = self._q("q_meas", q_meas) - self._qd
-        u = self.u_inf
+        return self._update_unchecked(self._q("q_meas", q_meas))
+
+    def _update_unchecked(self, q_meas: FloatArray) -> FloatArray:
+        """`update` for a finite float array of shape (n,) the caller has validated."""
+        y = q_meas - self._qd
+        u = self._syn.Ck @ self._xi
         if self._g1 == "linear":
             self._xi = self._ad @ self._xi + self._bd @ y
         else:

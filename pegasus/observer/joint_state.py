@@ -77,3 +77,14 @@ class JointStateEstimator:
         x3 = self._diff.update(m.q)
         x4 = self._dahl.update(x3) if self._dahl is not None else self._zero
         return x3, x4
+
+    def _update_unchecked(self, m: Measurement, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """`update` with ``q`` = m.q already validated (finite float, shape (n,))."""
+        if self.mode == "full":
+            x4 = m.friction_state if self.friction is not None else self._zero
+            return m.v, x4
+        if self._diff is None:
+            raise ParameterError("JointStateEstimator.update called before reset")
+        x3 = self._diff._update_unchecked(q)
+        x4 = self._dahl._update_unchecked(x3) if self._dahl is not None else self._zero
+        return x3, x4

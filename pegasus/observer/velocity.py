@@ -136,6 +136,15 @@ class FilteredDifferentiator:
         self._q_prev = qk
         return self._v.copy()
 
+    def _update_unchecked(self, q: FloatArray) -> FloatArray:
+        """`update` for a finite float array of shape (n,) the caller has validated."""
+        if self._q_prev is None:
+            return self.update(q)
+        diff = (q - self._q_prev) / self._ts
+        self._v = self._a * self._v + (1.0 - self._a) * diff
+        self._q_prev = q.copy()
+        return self._v.copy()
+
 
 class DahlEstimator:
     """Dahl-state estimate x4_hat of eq (5) driven by a velocity estimate (notes E18).
@@ -205,4 +214,16 @@ class DahlEstimator:
         """
         z = self._z.copy()
         self._z = self.step(z, v_hat)
+        return z
+
+    def _update_unchecked(self, v_hat: FloatArray) -> FloatArray:
+        """`update` for a finite float array of shape (n,) the caller has validated.
+
+        Same arithmetic as `step`; ``self._z`` is replaced, never written in place, so the
+        returned array is not aliased by the estimator.
+        """
+        z = self._z
+        zinf = self._fc * np.sign(v_hat)
+        decay = np.exp(-self._s1 * np.abs(v_hat) * self._ts / self._fc)
+        self._z = zinf + (z - zinf) * decay
         return z

@@ -1,0 +1,94 @@
+"""Packing of a plant into the arrays the compiled kernels read (`pegasus.integration.kernels`).
+
+``P = (ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP)`` for a chain of n joints:
+
+* ji (n, 2) int: parent joint index (-1 for the base) and kind (0 revolute, 1 prismatic);
+* jA (n, 3): joint axes; jR (n, 3, 3), jP (n, 3): joint placements in the parent [m];
+* inert (n, 6, 6): spatial inertias of the bodies (Pinocchio's [f; n] convention);
+* mi (7,) int: tip joint, has wall, 0, has friction, has w1, has w2, identity coordinates;
+* fp (3,): tip frame origin in its joint [m]; anc (n,) bool: joints supporting the tip;
+* mf (11,): gravity [m/s^2], wall normal, wall point [m], stiffness k [N/m], damping c [N s/m];
+* Tm (3, n, n): T, T^-1, T^-T of the coordinate map q_urdf = T q;
+* frc (3, n): sigma0 [N m s/rad], sigma1 [N m/rad], sigma1 / Fc of the Dahl model (eqs 4-5);
+* w1, w2 (4, n): amplitude, omega, phase, offset of `Sinusoid` disturbances (zeros if none).
+
+Returns None when the model or the inputs are outside what the kernels implement (then the
+"auto" method falls back to "fast").
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from pegasus.integration.plant import _Plant, _sinusoid_params
+
+_SIMPLE_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
+
+
+def _kernel_params(plant: _Plant) -> tuple[Any, ...] | None:
+    """The arrays the compiled kernels read, or None if the model or inputs are unsupported."""
+    model, n = plant.model, plant.n
+    ji = np.zeros((n, 2), dtype=np.int64)
+    jA = np.zeros((n, 3))
+    jR = np.zeros((n, 3, 3))
+    jP = np.zeros((n, 3))
+    inert = np.zeros((n, 6, 6))
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        sn = jm.shortname()
+        if jm.nq != 1 or jm.nv != 1 or jm.idx_v != j - 1:
+            return None
+        if sn in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
+            axis = np.asarray(jm.extract().axis, dtype=float)
+            kind = 0 if "Revolute" in sn else 1
+        elif len(sn) == 12 and sn[:11] in ("JointModelR", "JointModelP") and sn[11] in "XYZ":
+            axis = np.array(_SIMPLE_AXES[sn[11]])
+            kind = 0 if sn[10] == "R" else 1
+        else:
+            return None
+        ji[j - 1] = (model.parents[j] - 1, kind)
+        jA[j - 1] = axis
+        jR[j - 1] = model.jointPlacements[j].rotation
+        jP[j - 1] = model.jointPlacements[j].translation
+        inert[j - 1] = model.inertias[j].matrix()
+    frame = model.frames[plant.fid]
+    fj = int(frame.parentJoint) - 1
+    if fj < 0:
+        return None
+    anc = np.zeros(n, dtype=np.bool_)
+    j = fj
+    while j >= 0:
+        anc[j] = True
+        j = int(ji[j, 0])
+    w1 = _sinusoid_params(plant.w1, n)
+    w2 = _sinusoid_params(plant.w2, n)
+    if w1 is None or w2 is None:
+        return None
+    mf = np.zeros(11)
+    mf[0:3] = model.gravity.linear
+    if plant.wall is not None:
+        mf[3:6] = plant.wn
+        mf[6:9] = plant.wp
+        mf[9] = plant.k
+        mf[10] = plant.c
+    mi = np.array(
+        [
+            fj,
+            plant.wall is not None,
+            0,
+            plant.friction is not None,
+            plant.w1 is not None,
+            plant.w2 is not None,
+            plant.identity,
+        ],
+        dtype=np.int64,
+    )
+    Tm = np.array([plant.T, plant.T_inv, plant.T_inv_T], dtype=float)
+    frc = np.zeros((3, n))
+    if plant.friction is not None:
+        frc[0], frc[1], frc[2] = plant.s0, plant.s1, plant.s1_fc
+    fp = np.array(frame.placement.translation, dtype=float)
+    return (ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP)
+
