@@ -59,6 +59,7 @@ from pegasus.integration.kernel_params import _kernel_params
 from pegasus.integration.kernels import (
     _ST_CROSS,
     _ST_DONE,
+    _ST_SLICE,
     _ST_UNDERFLOW,
     _compiled,
     numba_available,
@@ -78,6 +79,8 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 logger.addHandler(logging.NullHandler())
+
+MAX_CONTROL_SAMPLES = 1e9  # a longer run is a typo, not an experiment
 
 
 @dataclass(frozen=True)
@@ -311,7 +314,15 @@ def simulate(
     reversal_fn = _velocity_reversal if method == "reference" else _velocity_reversal_fast
     Ts = 1.0 / float(control_rate)
     h_max = min(opts.max_step or Ts, Ts)
+    if duration * control_rate > MAX_CONTROL_SAMPLES:
+        raise ParameterError(
+            f"duration {duration:g} s at {control_rate:g} Hz is {duration * control_rate:.3g} "
+            f"control samples (more than {MAX_CONTROL_SAMPLES:.0e}); shorten the run or lower "
+            "the rate"
+        )
     n_samples = int(math.floor(duration * control_rate + 1e-9))
+    # the compiled loop returns every slice_steps steps so the wall-clock budget is checked
+    slice_steps = -1 if opts.max_wall_time is None else 200
     t_end = t0 + duration
 
     y = np.concatenate([q0, v0, z0a])
@@ -500,11 +511,15 @@ def simulate(
                 status, t, h, g_end, h_c, mg, t_bad = kern["_k_advance"](
                     P, t, y, f0, h, h_max, t_next, tau, opts.rtol, opts.atol,
                     opts.max_speed, in_contact, max_gap_since_release, ctr, max_evals, ws,
+                    slice_steps,
                 )
                 if not in_contact:
                     max_gap_since_release = mg
                 if status == _ST_DONE:
                     break
+                if status == _ST_SLICE:
+                    check_state(t, y)  # raises when the wall-clock budget is spent
+                    continue
                 if status == _ST_CROSS:
                     on_crossing(h_c, g_end)
                     h = max(min(h, t_next - t), 1e-9)

@@ -1,8 +1,6 @@
 """Numerical faults end cleanly: a typed error naming the parameter to change, or a
 `SimulationDiverged` keeping the partial trajectory, within a bounded wall-clock and
 right-hand-side budget; never a hang or a NaN result.
-
-Known simulator/library bugs are strict xfails with the reproducer in the reason.
 """
 
 from __future__ import annotations
@@ -163,30 +161,12 @@ def test_wall_time_budget_fast_path():
     assert _long_period_run("fast", 0.2) < 0.2 + 2.0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG (simulator.py, method='compiled'): max_wall_time is checked only at control "
-    "samples, not inside _k_advance, so one long control period runs past the budget. "
-    "Reproducer: simulate(load_pegasus(), q0=[0, 1.2, 1.2], duration=400, "
-    "control_rate=0.0025, friction=DahlFriction.uniform(3, sigma0=0.05, sigma1=10, "
-    "coulomb=0.1), options=IntegratorOptions(max_wall_time=0.2, method='compiled')) runs "
-    "to the end (~1.5 s here, 7x the budget) without SimulationDiverged (after a warm-up "
-    "call; without one, the ~0.8 s numba cache load also counts against max_wall_time). "
-    "max_rhs_evaluations is honoured.",
-)
 def test_wall_time_budget_compiled_path():
     if not pegasus.simulator.numba_available():
         pytest.skip("numba not installed")
     assert _long_period_run("compiled", 0.2) < 0.2 + 2.0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=OverflowError,
-    reason="BUG (simulator.py): simulate(duration=1e308) raises a bare OverflowError "
-    "('cannot convert float infinity to integer', n_samples = floor(duration * rate)) "
-    "instead of a ParameterError; scenario files are guarded by the scenario validation.",
-)
 def test_absurd_duration_is_a_parameter_error():
     with pytest.raises(ParameterError):
         pegasus.simulate(pegasus.load_pegasus(), q0=[0.0, 1.2, 1.2], duration=1e308)

@@ -141,7 +141,7 @@ _HINFSYN_SCRIPT = textwrap.dedent(
 
 
 def hinfsyn_gamma(plant: HinfPlant, tmp_path: Path) -> float:
-    """gamma of control.hinfsyn (SLICOT SB10AD) in a subprocess with a 240 s timeout (bounded: python-control #152)."""
+    """gamma of control.hinfsyn (SLICOT SB10AD) in a subprocess, 240 s timeout (#152)."""
     pytest.importorskip("control")
     pytest.importorskip("slycot")
     ss = plant.to_statespace()

@@ -30,6 +30,7 @@ import numpy as np
 from pegasus.integration.tableau import _B, _C, _DP_A, _E
 
 _ST_DONE, _ST_CROSS, _ST_UNDERFLOW, _ST_NONFINITE, _ST_SPEED, _ST_BUDGET = 0, 1, 2, 3, 4, 5
+_ST_SLICE = 6  # max_steps accepted/rejected steps done: return so Python can check the clock
 
 
 def _mm(A: Any, B: Any) -> Any:
@@ -377,8 +378,11 @@ def _k_reversal(y: Any, ynew: Any, f0: Any, fnew: Any, h: float, n: int) -> floa
 
 def _k_advance(P: Any, t: float, y: Any, f0: Any, h: float, h_max: float, t_next: float,
                tau: Any, rtol: float, atol: float, max_speed: float, in_contact: bool,
-               max_gap: float, ctr: Any, max_evals: int, ws: Any) -> Any:
+               max_gap: float, ctr: Any, max_evals: int, ws: Any, max_steps: int) -> Any:
     """Integrate from t towards t_next (same step logic as the Python loop of `simulate`).
+
+    After ``max_steps`` steps (if >= 0) it returns _ST_SLICE with the state so far, so that
+    the caller can check its wall-clock budget (numba code cannot read the clock).
 
     y and f0 are updated in place. Returns (status, t, h, g_end, h_step, max_gap, bad):
     for _ST_CROSS, y/f0 are the state at the start of the crossing step of length h_step
@@ -391,7 +395,11 @@ def _k_advance(P: Any, t: float, y: Any, f0: Any, h: float, h_max: float, t_next
     ynew, fnew, K = ws[0], ws[1], ws[2]
     retrying = False
     h_resume = h
+    steps = 0
     while t < t_next - 1e-15:
+        if max_steps >= 0 and steps >= max_steps and not retrying:
+            return _ST_SLICE, t, h, 0.0, h, max_gap, t
+        steps += 1
         h = min(h, h_max, t_next - t)
         if t_next - t - h < 1e-14:
             h = t_next - t
