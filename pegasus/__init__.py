@@ -20,6 +20,7 @@ from pegasus.dynamics import (  # noqa: E402
     load_pegasus,
     pegasus_urdf_path,
 )
+from pegasus.results import load_result  # noqa: E402
 from pegasus.scenario import Scenario, load_scenario, paper_scenario, run_scenario  # noqa: E402
 from pegasus.simulator import (  # noqa: E402
     ContactEvent,
@@ -46,6 +47,7 @@ __all__ = [
     "__version__",
     "errors",
     "load_pegasus",
+    "load_result",
     "load_scenario",
     "paper_scenario",
     "run_scenario",

@@ -223,6 +223,12 @@ class SimulationResult:
         wt = self.wall_time
         return self.duration / wt if wt > 0 else float("inf")
 
+    def save(self, path: Any) -> Any:
+        """Write this result to an .npz file, bit-exact (see `pegasus.results.save_result`)."""
+        from pegasus.results import save_result
+
+        return save_result(self, path)
+
     def show(self, **kwargs: Any) -> Any:
         """Play this result in a Meshcat viewer (see `pegasus.viz`)."""
         from pegasus.viz import show_result
