@@ -78,11 +78,11 @@ def test_very_stiff_wall_ends_within_budget():
 
 
 def test_very_stiff_wall_with_a_tight_budget_names_the_stiffness():
-    out, elapsed = _run({"wall.stiffness_N_m": 1e7}, duration=0.3, max_rhs_evaluations=20_000)
+    out, elapsed = _run({"wall.stiffness_N_m": 1e7}, duration=0.3, max_rhs_evaluations=8_000)
     assert elapsed < HARD_LIMIT_S
     assert isinstance(out, SimulationDiverged)
     _check_diverged(out, "wall stiffness")
-    assert out.result.info["rhs_evaluations"] <= 20_000 + 1_000
+    assert out.result.info["rhs_evaluations"] <= 8_000 + 1_000
 
 
 def test_control_rate_below_contact_frequency_diverges_clearly():
