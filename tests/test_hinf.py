@@ -131,25 +131,30 @@ def test_gamma_min_matches_notes_reference() -> None:
 
 _HINFSYN_SCRIPT = textwrap.dedent(
     """
-    import sys, numpy as np, control
+    import sys, json, numpy as np, control
     d = np.load(sys.argv[1])
     P = control.ss(d["A"], d["B"], d["C"], d["D"])
     K, CL, gam, rcond = control.hinfsyn(P, int(d["nmeas"]), int(d["ncon"]))
-    print(repr(float(gam)))
+    np.savez(sys.argv[2], A=CL.A, B=CL.B, C=CL.C, D=CL.D)
+    print(json.dumps({"gamma": float(gam), "rcond": [float(r) for r in rcond]}))
     """
 )
 
 
-def hinfsyn_gamma(plant: HinfPlant, tmp_path: Path) -> float:
-    """gamma of control.hinfsyn (SLICOT SB10AD) in a subprocess, 240 s timeout (#152)."""
+def hinfsyn_design(plant: HinfPlant, tmp_path: Path) -> tuple[float, list[float], tuple]:
+    """control.hinfsyn (SLICOT SB10AD) in a subprocess with a 240 s timeout (#152).
+
+    Returns its reported gamma, its four reciprocal condition estimates and its closed loop
+    (A, B, C, D).
+    """
     pytest.importorskip("control")
     pytest.importorskip("slycot")
     ss = plant.to_statespace()
-    f = tmp_path / "plant.npz"
+    f, f_cl = tmp_path / "plant.npz", tmp_path / "closed_loop.npz"
     np.savez(f, A=ss.A, B=ss.B, C=ss.C, D=ss.D, nmeas=plant.n_y, ncon=plant.n_u)
     try:
         out = subprocess.run(
-            [sys.executable, "-c", _HINFSYN_SCRIPT, str(f)],
+            [sys.executable, "-c", _HINFSYN_SCRIPT, str(f), str(f_cl)],
             capture_output=True,
             text=True,
             timeout=240,
@@ -157,15 +162,38 @@ def hinfsyn_gamma(plant: HinfPlant, tmp_path: Path) -> float:
         )
     except subprocess.TimeoutExpired:
         pytest.fail("control.hinfsyn did not return within 240 s (python-control #152)")
-    return float(out.stdout.strip().splitlines()[-1])
+    rep = json.loads(out.stdout.strip().splitlines()[-1])
+    cl = np.load(f_cl)
+    return rep["gamma"], rep["rcond"], (cl["A"], cl["B"], cl["C"], cl["D"])
+
+
+# SLICOT's reported gamma is trusted only when its Riccati solutions are well conditioned:
+# at rho = 1 SB10AD reports gamma = 1.55 with rcond(X) ~ 1e-16 while its own controller
+# gives a closed-loop norm of 12.28 (docs/hinf-design.md); the achieved norm is what counts.
+HINFSYN_RCOND_MIN = 1e-10
+# SB10AD stops its gamma iteration early; its controller is within 0.3 % of our optimum
+# here (rho = 1: 12.284 vs 12.253; rho = 100: 249.082 vs 249.080): 1 % bounds it.
+HINFSYN_SUBOPTIMAL_RTOL = 1e-2
 
 
 @pytest.mark.parametrize("rho", [1.0, 100.0])
 def test_gamma_min_matches_hinfsyn(rho: float, tmp_path: Path) -> None:
-    """Our DGKF bisection agrees with SLICOT's optimal gamma to HINFSYN_RTOL (1e-4)."""
+    """Cross-check of our DGKF bisection against SLICOT's synthesis (an independent code).
+
+    No stabilising controller beats gamma_min: hinfsyn's closed loop is stable with
+    ||T_zw||_inf >= gamma_min (1 - 1e-4), and near-optimal, within 1 % of gamma_min.
+    Where SLICOT's Riccati solutions are well conditioned, its reported gamma equals
+    gamma_min to HINFSYN_RTOL.
+    """
     s = design(rho)
-    gam = hinfsyn_gamma(s.plant, tmp_path)
-    assert s.gamma_min == pytest.approx(gam, rel=HINFSYN_RTOL)
+    gam, rcond, (a, b, c, d) = hinfsyn_design(s.plant, tmp_path)
+    assert np.linalg.eigvals(a).real.max() < 0
+    norm = hinf_norm(a, b, c, d)
+    assert s.gamma_min * (1 - HINFSYN_RTOL) <= norm <= s.gamma_min * (1 + HINFSYN_SUBOPTIMAL_RTOL)
+    if min(rcond) > HINFSYN_RCOND_MIN:
+        assert s.gamma_min == pytest.approx(gam, rel=HINFSYN_RTOL)
+    if rho == 100.0:  # well conditioned here: the strict comparison must have run
+        assert min(rcond) > HINFSYN_RCOND_MIN
 
 
 @pytest.mark.parametrize("rho", [1.0, 100.0])
