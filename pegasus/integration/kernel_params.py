@@ -1,6 +1,7 @@
 """Packing of a plant into the arrays the compiled kernels read (`pegasus.integration.kernels`).
 
-``P = (ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP)`` for a chain of n joints:
+``P = (ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP, *workspace)`` for a chain
+of n joints:
 
 * ji (n, 2) int: parent joint index (-1 for the base) and kind (0 revolute, 1 prismatic);
 * jA (n, 3): joint axes; jR (n, 3, 3), jP (n, 3): joint placements in the parent [m];
@@ -10,7 +11,12 @@
 * mf (11,): gravity [m/s^2], wall normal, wall point [m], stiffness k [N/m], damping c [N s/m];
 * Tm (3, n, n): T, T^-1, T^-T of the coordinate map q_urdf = T q;
 * frc (3, n): sigma0 [N m s/rad], sigma1 [N m/rad], sigma1 / Fc of the Dahl model (eqs 4-5);
-* w1, w2 (4, n): amplitude, omega, phase, offset of `Sinusoid` disturbances (zeros if none).
+* w1, w2 (4, n): amplitude, omega, phase, offset of `Sinusoid` disturbances (zeros if none);
+* P[13:23], scratch arrays the kernels overwrite (so that a right-hand side allocates
+  nothing): vectors (9, n), placements (2, n, 3, 3) and (2, n, 3), spatial vectors (6, n, 6),
+  small vectors (9, 6), small matrices (3, 6, 6), the tip Jacobian (3, n), spatial matrices
+  (2, n, 6, 6), the sample information (5,) and a stage state (3 n,). One P per simulation:
+  two threads must not share one.
 
 Returns None when the model or the inputs are outside what the kernels implement (then the
 "auto" method falls back to "fast").
@@ -90,5 +96,17 @@ def _kernel_params(plant: _Plant) -> tuple[Any, ...] | None:
     if plant.friction is not None:
         frc[0], frc[1], frc[2] = plant.s0, plant.s1, plant.s1_fc
     fp = np.array(frame.placement.translation, dtype=float)
-    return (ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP)
+    workspace = (
+        np.zeros((9, n)),
+        np.zeros((2, n, 3, 3)),
+        np.zeros((2, n, 3)),
+        np.zeros((6, n, 6)),
+        np.zeros((9, 6)),
+        np.zeros((3, 6, 6)),
+        np.zeros((3, n)),
+        np.zeros((2, n, 6, 6)),
+        np.zeros(5),
+        np.zeros(3 * n),
+    )
+    return (ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP, *workspace)
 

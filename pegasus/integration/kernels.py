@@ -33,38 +33,46 @@ _ST_DONE, _ST_CROSS, _ST_UNDERFLOW, _ST_NONFINITE, _ST_SPEED, _ST_BUDGET = 0, 1,
 _ST_SLICE = 6  # max_steps accepted/rejected steps done: return so Python can check the clock
 
 
-def _mm(A: Any, B: Any) -> Any:
+def _mm_into(A: Any, B: Any, out: Any) -> None:
+    """out = A @ B (out must not alias A or B)."""
     m, k = A.shape
-    out = np.zeros((m, B.shape[1]))
     for i in range(m):
         for j in range(B.shape[1]):
             acc = 0.0
             for r in range(k):
                 acc += A[i, r] * B[r, j]
             out[i, j] = acc
-    return out
 
 
-def _mv(A: Any, x: Any) -> Any:
+def _mmt_into(A: Any, B: Any, out: Any) -> None:
+    """out = A @ B.T (out must not alias A or B)."""
     m, k = A.shape
-    out = np.zeros(m)
+    for i in range(m):
+        for j in range(B.shape[0]):
+            acc = 0.0
+            for r in range(k):
+                acc += A[i, r] * B[j, r]
+            out[i, j] = acc
+
+
+def _mv_into(A: Any, x: Any, out: Any) -> None:
+    """out = A @ x (out must not alias x)."""
+    m, k = A.shape
     for i in range(m):
         acc = 0.0
         for r in range(k):
             acc += A[i, r] * x[r]
         out[i] = acc
-    return out
 
 
-def _mtv(A: Any, x: Any) -> Any:
+def _mtv_into(A: Any, x: Any, out: Any) -> None:
+    """out = A.T @ x (out must not alias x)."""
     m, k = A.shape
-    out = np.zeros(k)
     for i in range(k):
         acc = 0.0
         for r in range(m):
             acc += A[r, i] * x[r]
         out[i] = acc
-    return out
 
 
 def _dot(a: Any, b: Any) -> float:
@@ -89,57 +97,82 @@ def _k_rot(ax: Any, q: float, out: Any) -> None:
     out[2, 2] = c + t * z * z
 
 
-def _k_fk(P: Any, qu: Any, liR: Any, lip: Any, oR: Any, op: Any) -> None:
-    """Joint placements: liM_i = (liR, lip) in the parent, oM_i = (oR, op) in the world."""
+def _k_fk(P: Any, qu: Any) -> None:
+    """Joint placements into the workspace: liM_i = (liR, lip) in the parent, oM_i = (oR, op)
+    in the world."""
     ji, jA, jR, jP = P[0], P[1], P[11], P[12]
+    liR, oR, lip, op = P[14][0], P[14][1], P[15][0], P[15][1]
+    rot = P[18][0, 0:3, 0:3]
+    t3 = P[17][0, 0:3]
     n = ji.shape[0]
-    rot = np.empty((3, 3))
     for i in range(n):
         Rp = jR[i]
         pp = jP[i]
         ax = jA[i]
         if ji[i, 1] == 0:
             _k_rot(ax, qu[i], rot)
-            liR[i] = _mm(Rp, rot)
-            lip[i] = pp
+            _mm_into(Rp, rot, liR[i])
+            for m in range(3):
+                lip[i, m] = pp[m]
         else:
-            liR[i] = Rp
-            lip[i] = pp + _mv(Rp, ax * qu[i])
+            for m in range(3):
+                liR[i, m, 0] = Rp[m, 0]
+                liR[i, m, 1] = Rp[m, 1]
+                liR[i, m, 2] = Rp[m, 2]
+                t3[m] = ax[m] * qu[i]
+            for m in range(3):
+                lip[i, m] = pp[m] + (Rp[m, 0] * t3[0] + Rp[m, 1] * t3[1] + Rp[m, 2] * t3[2])
         par = ji[i, 0]
         if par < 0:
-            oR[i] = liR[i]
-            op[i] = lip[i]
+            for m in range(3):
+                oR[i, m, 0] = liR[i, m, 0]
+                oR[i, m, 1] = liR[i, m, 1]
+                oR[i, m, 2] = liR[i, m, 2]
+                op[i, m] = lip[i, m]
         else:
-            oR[i] = _mm(oR[par], liR[i])
-            op[i] = _mv(oR[par], lip[i]) + op[par]
+            _mm_into(oR[par], liR[i], oR[i])
+            Ro = oR[par]
+            for m in range(3):
+                op[i, m] = (Ro[m, 0] * lip[i, 0] + Ro[m, 1] * lip[i, 1]
+                            + Ro[m, 2] * lip[i, 2]) + op[par, m]
 
 
-def _k_tip(P: Any, oR: Any, op: Any) -> Any:
+def _k_tip(P: Any, tip: Any) -> None:
+    """Tip frame origin in the world [m] into ``tip`` (kinematics done)."""
     fj, fp = P[2][0], P[3]
-    return _mv(oR[fj], fp) + op[fj]
+    oR, op = P[14][1], P[15][1]
+    R = oR[fj]
+    for m in range(3):
+        tip[m] = (R[m, 0] * fp[0] + R[m, 1] * fp[1] + R[m, 2] * fp[2]) + op[fj, m]
 
 
-def _k_contact_u(P: Any, qu: Any, vu: Any, oR: Any, op: Any, tau_cu: Any) -> Any:
+def _k_contact_u(P: Any, qu: Any, vu: Any, tau_cu: Any) -> Any:
     """Gap [m], force [N] at (qu, vu) (URDF coordinates, kinematics done); tau_cu += J^T f."""
     ji, jA, mi, mf, anc = P[0], P[1], P[2], P[4], P[5]
+    oR, op = P[14][1], P[15][1]
+    J = P[19]
+    tip, w, r = P[17][1, 0:3], P[17][2, 0:3], P[17][3, 0:3]
     n = ji.shape[0]
-    tip = _k_tip(P, oR, op)
+    _k_tip(P, tip)
     g = 0.0
     for m in range(3):
         g += mf[3 + m] * (tip[m] - mf[6 + m])
     if g >= 0.0:
         return g, 0.0
-    J = np.zeros((3, n))
     for j in range(n):
+        for m in range(3):
+            J[m, j] = 0.0
         if anc[j]:
-            w = _mv(oR[j], jA[j])
+            _mv_into(oR[j], jA[j], w)
             if ji[j, 1] == 0:
-                r = tip - op[j]
+                for m in range(3):
+                    r[m] = tip[m] - op[j, m]
                 J[0, j] = w[1] * r[2] - w[2] * r[1]
                 J[1, j] = w[2] * r[0] - w[0] * r[2]
                 J[2, j] = w[0] * r[1] - w[1] * r[0]
             else:
-                J[:, j] = w
+                for m in range(3):
+                    J[m, j] = w[m]
     rate = 0.0
     if mf[10] > 0.0:
         for m in range(3):
@@ -159,53 +192,66 @@ def _k_contact_u(P: Any, qu: Any, vu: Any, oR: Any, op: Any, tau_cu: Any) -> Any
     return g, F
 
 
-def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, liR: Any, lip: Any, au: Any) -> None:
-    """Featherstone's articulated-body algorithm (Pinocchio's conventions), kinematics done."""
+def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
+    """Featherstone's articulated-body algorithm (Pinocchio's conventions), kinematics done.
+
+    Works in the workspace arrays of P (no allocation)."""
     ji, jA, inert, mf = P[0], P[1], P[6], P[4]
+    liR, lip = P[14][0], P[15][0]
+    W6, W66, tv, tm = P[16], P[20], P[17], P[18]
+    vel, cb, pA, U, S, acc = W6[0], W6[1], W6[2], W6[3], W6[4], W6[5]
+    IA, Xf = W66[0], W66[1]
+    D, uu = P[13][5], P[13][6]
+    v, h, pa, ai, a0 = tv[4], tv[5], tv[6], tv[7], tv[8]
+    Ia, T1 = tm[1], tm[2]
     n = ji.shape[0]
-    vel = np.zeros((n, 6))
-    cb = np.zeros((n, 6))
-    IA = inert.copy()
-    pA = np.zeros((n, 6))
-    U = np.zeros((n, 6))
-    D = np.zeros(n)
-    uu = np.zeros(n)
-    S = np.zeros((n, 6))
-    Xf = np.zeros((n, 6, 6))
     for i in range(n):
         R = liR[i]
         p = lip[i]
         ax = jA[i]
-        if ji[i, 1] == 0:
-            S[i, 3:6] = ax
-        else:
-            S[i, 0:3] = ax
-        # force action of liM_i: [[R, 0], [skew(p) R, R]]
-        Xf[i, 0:3, 0:3] = R
-        Xf[i, 3:6, 3:6] = R
         for c in range(3):
-            Xf[i, 3, c] = p[1] * R[2, c] - p[2] * R[1, c]
-            Xf[i, 4, c] = p[2] * R[0, c] - p[0] * R[2, c]
-            Xf[i, 5, c] = p[0] * R[1, c] - p[1] * R[0, c]
+            S[i, c] = 0.0
+            S[i, 3 + c] = 0.0
+        if ji[i, 1] == 0:
+            for c in range(3):
+                S[i, 3 + c] = ax[c]
+        else:
+            for c in range(3):
+                S[i, c] = ax[c]
+        # force action of liM_i: [[R, 0], [skew(p) R, R]]
+        X = Xf[i]
+        for a in range(3):
+            for c in range(3):
+                X[a, c] = R[a, c]
+                X[3 + a, 3 + c] = R[a, c]
+                X[a, 3 + c] = 0.0
+        for c in range(3):
+            X[3, c] = p[1] * R[2, c] - p[2] * R[1, c]
+            X[4, c] = p[2] * R[0, c] - p[0] * R[2, c]
+            X[5, c] = p[0] * R[1, c] - p[1] * R[0, c]
         par = ji[i, 0]
-        v = np.zeros(6)
         if par >= 0:
             # motion inverse action: Xf^T applied to the parent's velocity
-            v = _mtv(Xf[i], vel[par])
-        sq = S[i] * vu[i]
-        vi = v + sq
-        vel[i] = vi
-        # c = vi x_m sq
+            _mtv_into(X, vel[par], v)
+        else:
+            for c in range(6):
+                v[c] = 0.0
+        vi = vel[i]
+        for c in range(6):
+            vi[c] = v[c] + S[i, c] * vu[i]
+        # c = vi x_m sq with sq = S_i vu_i
         lw, av = vi[0:3], vi[3:6]
-        sl, sa = sq[0:3], sq[3:6]
-        cb[i, 0] = av[1] * sl[2] - av[2] * sl[1] + lw[1] * sa[2] - lw[2] * sa[1]
-        cb[i, 1] = av[2] * sl[0] - av[0] * sl[2] + lw[2] * sa[0] - lw[0] * sa[2]
-        cb[i, 2] = av[0] * sl[1] - av[1] * sl[0] + lw[0] * sa[1] - lw[1] * sa[0]
-        cb[i, 3] = av[1] * sa[2] - av[2] * sa[1]
-        cb[i, 4] = av[2] * sa[0] - av[0] * sa[2]
-        cb[i, 5] = av[0] * sa[1] - av[1] * sa[0]
+        qi = vu[i]
+        sl0, sl1, sl2 = S[i, 0] * qi, S[i, 1] * qi, S[i, 2] * qi
+        sa0, sa1, sa2 = S[i, 3] * qi, S[i, 4] * qi, S[i, 5] * qi
+        cb[i, 0] = av[1] * sl2 - av[2] * sl1 + lw[1] * sa2 - lw[2] * sa1
+        cb[i, 1] = av[2] * sl0 - av[0] * sl2 + lw[2] * sa0 - lw[0] * sa2
+        cb[i, 2] = av[0] * sl1 - av[1] * sl0 + lw[0] * sa1 - lw[1] * sa0
+        cb[i, 3] = av[1] * sa2 - av[2] * sa1
+        cb[i, 4] = av[2] * sa0 - av[0] * sa2
+        cb[i, 5] = av[0] * sa1 - av[1] * sa0
         # pA = vi x_f (I vi)
-        h = _mv(inert[i], vi)
+        _mv_into(inert[i], vi, h)
         fl, fa = h[0:3], h[3:6]
         pA[i, 0] = av[1] * fl[2] - av[2] * fl[1]
         pA[i, 1] = av[2] * fl[0] - av[0] * fl[2]
@@ -213,90 +259,115 @@ def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, liR: Any, lip: Any, au: Any) -> 
         pA[i, 3] = av[1] * fa[2] - av[2] * fa[1] + lw[1] * fl[2] - lw[2] * fl[1]
         pA[i, 4] = av[2] * fa[0] - av[0] * fa[2] + lw[2] * fl[0] - lw[0] * fl[2]
         pA[i, 5] = av[0] * fa[1] - av[1] * fa[0] + lw[0] * fl[1] - lw[1] * fl[0]
+        for a in range(6):
+            for c in range(6):
+                IA[i, a, c] = inert[i, a, c]
     for i in range(n - 1, -1, -1):
-        Ui = _mv(IA[i], S[i])
-        U[i] = Ui
+        Ui = U[i]
+        _mv_into(IA[i], S[i], Ui)
         Di = _dot(S[i], Ui)
         D[i] = Di
         ui = tauu[i] - _dot(S[i], pA[i])
         uu[i] = ui
         par = ji[i, 0]
         if par >= 0:
-            Ia = IA[i] - np.outer(Ui, Ui) / Di
-            pa = pA[i] + _mv(Ia, cb[i]) + Ui * (ui / Di)
-            IA[par] += _mm(_mm(Xf[i], Ia), Xf[i].T)
-            pA[par] += _mv(Xf[i], pa)
-    acc = np.zeros((n, 6))
-    a0 = np.zeros(6)
-    a0[0:3] = -mf[0:3]
+            for a in range(6):
+                for c in range(6):
+                    Ia[a, c] = IA[i, a, c] - Ui[a] * Ui[c] / Di
+            _mv_into(Ia, cb[i], pa)
+            r = ui / Di
+            for a in range(6):
+                pa[a] = pA[i, a] + pa[a] + Ui[a] * r
+            _mm_into(Xf[i], Ia, T1)
+            _mmt_into(T1, Xf[i], Ia)
+            for a in range(6):
+                for c in range(6):
+                    IA[par, a, c] += Ia[a, c]
+            _mv_into(Xf[i], pa, v)
+            for a in range(6):
+                pA[par, a] += v[a]
+    for c in range(3):
+        a0[c] = -mf[c]
+        a0[3 + c] = 0.0
     for i in range(n):
         par = ji[i, 0]
         ap = a0 if par < 0 else acc[par]
-        ai = _mtv(Xf[i], ap) + cb[i]
+        _mtv_into(Xf[i], ap, ai)
+        for c in range(6):
+            ai[c] += cb[i, c]
         qdd = (uu[i] - _dot(U[i], ai)) / D[i]
-        acc[i] = ai + S[i] * qdd
+        for c in range(6):
+            acc[i, c] = ai[c] + S[i, c] * qdd
         au[i] = qdd
 
 
 def _k_rhs(P: Any, t: float, y: Any, tau: Any, out: Any) -> None:
     """The plant's right-hand side (same equations as `_Plant.rhs`) into ``out``."""
     ji, mi, Tm, frc, w1p, w2p = P[0], P[2], P[7], P[8], P[9], P[10]
+    wv = P[13]
+    qu, vu, tm, dz, au, tauu = wv[0], wv[1], wv[2], wv[3], wv[4], wv[7]
     n = ji.shape[0]
-    q = y[0:n]
-    v = y[n : 2 * n]
-    z = y[2 * n : 3 * n]
-    tm = tau.copy()
+    for m in range(n):
+        tm[m] = tau[m]
+        dz[m] = 0.0
     if mi[4] != 0:
-        tm += w1p[0] * np.sin(w1p[1] * t + w1p[2]) + w1p[3]
-    dz = np.zeros(n)
+        for m in range(n):
+            tm[m] += w1p[0, m] * math.sin(w1p[1, m] * t + w1p[2, m]) + w1p[3, m]
     if mi[3] != 0:
-        tm -= frc[0] * v + z
-        dz = frc[1] * v - frc[2] * np.abs(v) * z
+        for m in range(n):
+            vm = y[n + m]
+            tm[m] -= frc[0, m] * vm + y[2 * n + m]
+            dz[m] = frc[1, m] * vm - frc[2, m] * abs(vm) * y[2 * n + m]
         if mi[5] != 0:
-            dz += w2p[0] * np.sin(w2p[1] * t + w2p[2]) + w2p[3]
+            for m in range(n):
+                dz[m] += w2p[0, m] * math.sin(w2p[1, m] * t + w2p[2, m]) + w2p[3, m]
     if mi[6] != 0:
-        qu, vu, tauu = q.copy(), v.copy(), tm
+        for m in range(n):
+            qu[m] = y[m]
+            vu[m] = y[n + m]
+            tauu[m] = tm[m]
     else:
-        qu = _mv(Tm[0], q)
-        vu = _mv(Tm[0], v)
-        tauu = _mv(Tm[2], tm)
-    liR = np.empty((n, 3, 3))
-    lip = np.empty((n, 3))
-    oR = np.empty((n, 3, 3))
-    op = np.empty((n, 3))
-    _k_fk(P, qu, liR, lip, oR, op)
+        _mv_into(Tm[0], y[0:n], qu)
+        _mv_into(Tm[0], y[n : 2 * n], vu)
+        _mv_into(Tm[2], tm, tauu)
+    _k_fk(P, qu)
     if mi[1] != 0:
-        _k_contact_u(P, qu, vu, oR, op, tauu)
-    au = np.empty(n)
-    _k_aba(P, qu, vu, tauu, liR, lip, au)
-    out[0:n] = v
-    out[n : 2 * n] = au if mi[6] != 0 else _mv(Tm[1], au)
-    out[2 * n : 3 * n] = dz
+        _k_contact_u(P, qu, vu, tauu)
+    _k_aba(P, qu, vu, tauu, au)
+    for m in range(n):
+        out[m] = y[n + m]
+        out[2 * n + m] = dz[m]
+    if mi[6] != 0:
+        for m in range(n):
+            out[n + m] = au[m]
+    else:
+        _mv_into(Tm[1], au, out[n : 2 * n])
 
 
 def _k_sample_info(P: Any, y: Any, out: Any) -> None:
     """[gap, force, tip_x, tip_y, tip_z] at the state y."""
     ji, mi, Tm = P[0], P[2], P[7]
+    wv = P[13]
+    qu, vu, tc = wv[0], wv[1], wv[8]
     n = ji.shape[0]
     if mi[6] != 0:
-        qu, vu = y[0:n].copy(), y[n : 2 * n].copy()
+        for m in range(n):
+            qu[m] = y[m]
+            vu[m] = y[n + m]
     else:
-        qu = _mv(Tm[0], y[0:n])
-        vu = _mv(Tm[0], y[n : 2 * n])
-    liR = np.empty((n, 3, 3))
-    lip = np.empty((n, 3))
-    oR = np.empty((n, 3, 3))
-    op = np.empty((n, 3))
-    _k_fk(P, qu, liR, lip, oR, op)
-    tc = np.zeros(n)
-    g, F = _k_contact_u(P, qu, vu, oR, op, tc)
+        _mv_into(Tm[0], y[0:n], qu)
+        _mv_into(Tm[0], y[n : 2 * n], vu)
+    _k_fk(P, qu)
+    for m in range(n):
+        tc[m] = 0.0
+    g, F = _k_contact_u(P, qu, vu, tc)
     out[0] = g if mi[1] != 0 else math.inf
     out[1] = F if mi[1] != 0 else 0.0
-    out[2:5] = _k_tip(P, oR, op)
+    _k_tip(P, out[2:5])
 
 
 def _k_gap(P: Any, y: Any) -> float:
-    info = np.empty(5)
+    info = P[21]
     _k_sample_info(P, y, info)
     return float(info[0])
 
@@ -306,7 +377,7 @@ def _k_dp(P: Any, t: float, y: Any, f0: Any, h: float, tau: Any, rtol: float, at
     """One Dormand-Prince 5(4) step into ynew, fnew; returns the scaled error norm."""
     N = y.shape[0]
     K[0] = f0
-    yi = np.empty(N)
+    yi = P[22]
     for i in range(1, 7):
         for m in range(N):
             s = 0.0
@@ -460,7 +531,7 @@ def _k_check(y: Any, n: int, max_speed: float, ctr: Any, max_evals: int) -> int:
 
 
 _KERNEL_NAMES = (
-    "_mm", "_mv", "_mtv", "_dot", "_k_rot", "_k_fk", "_k_tip", "_k_contact_u", "_k_aba",
+    "_mm_into", "_mmt_into", "_mv_into", "_mtv_into", "_dot", "_k_rot", "_k_fk", "_k_tip", "_k_contact_u", "_k_aba",
     "_k_rhs", "_k_sample_info",
     "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_check",
 )
