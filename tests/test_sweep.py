@@ -238,3 +238,22 @@ def test_cli_sweep_and_heatmap(tmp_path, monkeypatch, capsys):
     assert _main(args, monkeypatch) == 0 and png.stat().st_size > 1000
     assert _main(args[:4] + ["--y", "nope", "--out", str(png)], monkeypatch) == 2
     assert "no column 'nope'" in capsys.readouterr().err
+
+
+def test_every_shipped_spec_validates():
+    """The study specs the docs quote (pegasus/study/specs) load, expand and build."""
+    from pathlib import Path
+
+    from pegasus.scenario import build
+    from pegasus.study.tune import load_tune_spec
+
+    specs = sorted((Path(pegasus.__file__).parent / "study" / "specs").glob("*.toml"))
+    assert len(specs) >= 8
+    for path in specs:
+        if path.name.startswith("tune-"):
+            assert load_tune_spec(path).budget >= 1
+            continue
+        spec = SweepSpec.from_toml(path)
+        pts = spec.expand()
+        assert pts, path
+        build(spec.scenario.replace(**pts[-1].params))
