@@ -536,6 +536,7 @@ _KERNEL_NAMES = (
     "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_check",
 )
 _KERNELS: dict[str, Any] = {}
+_INLINE = ("_mm_into", "_mmt_into", "_mv_into", "_mtv_into", "_dot", "_k_rot", "_k_tip")
 
 
 def numba_available() -> bool:
@@ -555,7 +556,8 @@ def _compiled() -> dict[str, Any]:
         for name in _KERNEL_NAMES:
             _KERNELS[name + "_py"] = g[name]
         for name in _KERNEL_NAMES:
-            g[name] = numba.njit(cache=True, nogil=True)(g[name])
+            opts = {"inline": "always"} if name in _INLINE else {}
+            g[name] = numba.njit(cache=True, nogil=True, **opts)(g[name])
         for name in _KERNEL_NAMES:
             _KERNELS[name] = g[name]
     return _KERNELS

@@ -1,0 +1,73 @@
+"""(e) Sweep throughput with 1 and 2 local workers (medians of 5, interleaved).
+
+A seeded random sweep of the paper scenario (output feedback, 1 kHz) over the wall stiffness
+and the initial joint-2 velocity; each run is a full `run_scenario` (build with H-infinity
+synthesis, simulate, metrics) written as a CSV row. workers=1 runs in this process;
+workers=2 is a process pool (its start-up, including numba's cache load in each worker, is
+part of the measured time, as a user pays it).
+
+Run: python benchmarks/bench_sweep.py [--runs 16] [--duration 2.0] [--repeat 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from pegasus.study.sweep import SweepSpec, run_sweep
+
+
+def spec(runs: int, duration: float) -> SweepSpec:
+    return SweepSpec.from_dict(
+        {
+            "sweep": {"base": "paper", "duration_s": duration, "kind": "random",
+                      "samples": runs, "seed": 0},
+            "parameters": {
+                "wall.stiffness_N_m": {"low": 1e3, "high": 1e4, "log": True},
+                "initial.v_deg_s": [[0.0, 0.0, 0.0], [0.0, 45.0, 0.0]],
+            },
+        },
+        source="bench_sweep",
+    )
+
+
+def once(sp: SweepSpec, workers: int, tmp: Path) -> float:
+    out = tmp / f"sweep-{workers}-{time.monotonic_ns()}.csv"
+    t0 = time.perf_counter()
+    res = run_sweep(sp, out, workers=workers, progress=False, parquet=False)
+    wall = time.perf_counter() - t0
+    if res.failed:
+        raise SystemExit(f"{res.failed} runs failed: {[r.get('error') for r in res.rows]}")
+    return wall
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=16)
+    ap.add_argument("--duration", type=float, default=2.0)
+    ap.add_argument("--repeat", type=int, default=5)
+    a = ap.parse_args()
+    sp = spec(a.runs, a.duration)
+    times: dict[int, list[float]] = {1: [], 2: []}
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        once(spec(2, 0.05), 1, tmp)  # numba cache load and imports, outside the timing
+        for _ in range(a.repeat):
+            for w in (1, 2):
+                times[w].append(once(sp, w, tmp))
+    print(f"command: python benchmarks/bench_sweep.py --runs {a.runs} --duration "
+          f"{a.duration} --repeat {a.repeat}")
+    print(f"cores: {os.cpu_count()}, load average before: {os.getloadavg()[0]:.2f}")
+    med = {w: statistics.median(ts) for w, ts in times.items()}
+    for w, ts in times.items():
+        print(f"workers={w}: median {med[w]:.2f} s for {a.runs} runs of {a.duration:g} s "
+              f"({a.runs / med[w]:.2f} runs/s; runs {[round(t, 2) for t in ts]})")
+    print(f"speed-up 2 workers / 1 worker: {med[1] / med[2]:.2f}x")
+
+
+if __name__ == "__main__":
+    main()
