@@ -48,6 +48,7 @@ from pegasus.dynamics.contact import Wall
 from pegasus.dynamics.friction import DahlFriction
 from pegasus.dynamics.model import RobotModel, as_vector
 from pegasus.errors import ParameterError, ShapeError, SimulationDiverged
+from pegasus.integration.controller_params import _ControllerKernel
 from pegasus.integration.dopri import (
     _dp_step,
     _dp_step_fast,
@@ -127,6 +128,12 @@ class IntegratorOptions:
             and of the step loop), "fast" (pure Python, one fused right-hand side and stacked
             stages) or "reference" (the straightforward implementation the others are tested
             against). All four take the same steps, so they agree to rounding.
+        compiled_controller: with the "compiled" method, run a `SlidingModeController` (the
+            paper's law, its observers and estimators; not a subclass, not the printed eq-7
+            feed-forward, a linear-g1 `HinfObserver` or none) as a numba kernel too. It solves
+            the same equations in the same order (torques agree with the Python object to
+            ~1e-15 relative, tested) and writes its state back into the object at the end of
+            the run. False keeps the Python object in the loop.
     """
 
     rtol: float = 1e-8
@@ -137,6 +144,7 @@ class IntegratorOptions:
     max_rhs_evaluations: int | None = None
     max_wall_time: float | None = None
     method: str = "auto"
+    compiled_controller: bool = True
 
     def __post_init__(self) -> None:
         if self.method not in _METHODS:
@@ -354,7 +362,11 @@ def simulate(
     t = t0
     h = min(h_max, 1e-4)
 
+    ck: _ControllerKernel | None = None  # the controller as a kernel (compiled method)
+
     def diverged(msg: str) -> SimulationDiverged:
+        if ck is not None:
+            ck.store()
         info["wall_time_s"] = time.perf_counter() - wall_start
         info["rhs_evaluations"] = plant.evaluations + int(ctr[3])
         info["diverged_at_s"] = t
@@ -482,15 +494,21 @@ def simulate(
             _, F_now, _ = plant.contact(q, v)
         else:
             F_now = float(sinfo[1])
-        meas = Measurement(t, q_meas, v.copy(), z.copy(), F_now, Ts)
         if k == 0:
-            ctrl.reset(meas)
-        raw = ctrl.torque(meas)
-        tau_new = np.asarray(raw, dtype=float)
-        if tau_new.shape != (n,):
-            raise ShapeError(
-                f"controller returned torque of shape {tau_new.shape}; expected ({n},)"
-            )
+            ctrl.reset(Measurement(t, q_meas, v.copy(), z.copy(), F_now, Ts))
+            if kern is not None and opts.compiled_controller:
+                ck = _ControllerKernel.pack(ctrl)
+            info["controller"] = "compiled" if ck is not None else "python"
+        if ck is not None:
+            ck.step(q_meas, v, z)
+            tau_new = ck.u
+        else:
+            raw = ctrl.torque(Measurement(t, q_meas, v.copy(), z.copy(), F_now, Ts))
+            tau_new = np.asarray(raw, dtype=float)
+            if tau_new.shape != (n,):
+                raise ShapeError(
+                    f"controller returned torque of shape {tau_new.shape}; expected ({n},)"
+                )
         if not math.isfinite(float(tau_new.sum())) and not np.all(np.isfinite(tau_new)):
             raise diverged(
                 f"controller returned a non-finite torque {tau_new.tolist()} at t = {t:.6g} s; "
@@ -500,7 +518,10 @@ def simulate(
         plant.tau = tau
         info["control_samples"] += 1
         rec.add(plant, t, y, tau, sample_info=sinfo if kern is not None else None)
-        rec.add_telemetry(t, ctrl.telemetry())
+        if ck is not None:
+            rec.add_telemetry_row(t, ck.tele)
+        else:
+            rec.add_telemetry(t, ctrl.telemetry())
         t_next = min(t0 + (k + 1) * Ts, t_end)
         if t_next <= t + 1e-15:
             break
@@ -597,6 +618,8 @@ def simulate(
         t = t_next
 
     _close_release()
+    if ck is not None:
+        ck.store()
     info["wall_time_s"] = time.perf_counter() - wall_start
     info["rhs_evaluations"] = plant.evaluations + int(ctr[3])
     if in_contact and events == [] and plant.wall is not None:

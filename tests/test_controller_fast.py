@@ -1,5 +1,7 @@
 """The controllers' fast per-sample path (unchecked private model/observer methods) against a
-straightforward implementation of the same law on the public, validated API.
+straightforward implementation of the same law on the public, validated API (the Python
+object in the loop: ``compiled_controller=False``; the compiled law is tested in
+tests/test_controller_kernel.py).
 
 Tolerance: 1e-12, but the fast path does the same floating-point operations in the same
 order, so the trajectories are expected to be bit-identical (the closed loop with a sampled
@@ -103,7 +105,7 @@ def _run(robot, ctrl, duration=0.5):
     return simulate(robot, q0=Q0, duration=duration, wall=WALL, friction=FRICTION,
                     controller=ctrl, control_rate=1000.0,
                     torque_disturbance=pegasus.paper_torque_disturbance(),
-                    options=IntegratorOptions(method=METHOD))
+                    options=IntegratorOptions(method=METHOD, compiled_controller=False))
 
 
 def _assert_same(a, b):

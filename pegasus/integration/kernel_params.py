@@ -13,7 +13,7 @@ of n joints:
 * frc (3, n): sigma0 [N m s/rad], sigma1 [N m/rad], sigma1 / Fc of the Dahl model (eqs 4-5);
 * w1, w2 (4, n): amplitude, omega, phase, offset of `Sinusoid` disturbances (zeros if none);
 * P[13:23], scratch arrays the kernels overwrite (so that a right-hand side allocates
-  nothing): vectors (9, n), placements (2, n, 3, 3) and (2, n, 3), spatial vectors (6, n, 6),
+  nothing): vectors (9, n), placements (2, n, 3, 3) and (2, n, 3), spatial vectors (7, n, 6),
   small vectors (9, 6), small matrices (3, 6, 6), the tip Jacobian (3, n), spatial matrices
   (2, n, 6, 6), the sample information (5,) and a stage state (3 n,). One P per simulation:
   two threads must not share one.
@@ -100,7 +100,7 @@ def _kernel_params(plant: _Plant) -> tuple[Any, ...] | None:
         np.zeros((9, n)),
         np.zeros((2, n, 3, 3)),
         np.zeros((2, n, 3)),
-        np.zeros((6, n, 6)),
+        np.zeros((7, n, 6)),
         np.zeros((9, 6)),
         np.zeros((3, 6, 6)),
         np.zeros((3, n)),

@@ -25,8 +25,6 @@ import importlib
 import math
 from typing import Any
 
-import numpy as np
-
 from pegasus.integration.tableau import _B, _C, _DP_A, _E
 
 _ST_DONE, _ST_CROSS, _ST_UNDERFLOW, _ST_NONFINITE, _ST_SPEED, _ST_BUDGET = 0, 1, 2, 3, 4, 5
@@ -34,7 +32,7 @@ _ST_SLICE = 6  # max_steps accepted/rejected steps done: return so Python can ch
 
 
 def _mm_into(A: Any, B: Any, out: Any) -> None:
-    """out = A @ B (out must not alias A or B)."""
+    """Out = A @ B (out must not alias A or B)."""
     m, k = A.shape
     for i in range(m):
         for j in range(B.shape[1]):
@@ -45,7 +43,7 @@ def _mm_into(A: Any, B: Any, out: Any) -> None:
 
 
 def _mmt_into(A: Any, B: Any, out: Any) -> None:
-    """out = A @ B.T (out must not alias A or B)."""
+    """Out = A @ B.T (out must not alias A or B)."""
     m, k = A.shape
     for i in range(m):
         for j in range(B.shape[0]):
@@ -56,7 +54,7 @@ def _mmt_into(A: Any, B: Any, out: Any) -> None:
 
 
 def _mv_into(A: Any, x: Any, out: Any) -> None:
-    """out = A @ x (out must not alias x)."""
+    """Out = A @ x (out must not alias x)."""
     m, k = A.shape
     for i in range(m):
         acc = 0.0
@@ -66,7 +64,7 @@ def _mv_into(A: Any, x: Any, out: Any) -> None:
 
 
 def _mtv_into(A: Any, x: Any, out: Any) -> None:
-    """out = A.T @ x (out must not alias x)."""
+    """Out = A.T @ x (out must not alias x)."""
     m, k = A.shape
     for i in range(k):
         acc = 0.0
@@ -98,8 +96,10 @@ def _k_rot(ax: Any, q: float, out: Any) -> None:
 
 
 def _k_fk(P: Any, qu: Any) -> None:
-    """Joint placements into the workspace: liM_i = (liR, lip) in the parent, oM_i = (oR, op)
-    in the world."""
+    """Joint placements into the workspace of P (no allocation).
+
+    liM_i = (liR, lip) in the parent, oM_i = (oR, op) in the world.
+    """
     ji, jA, jR, jP = P[0], P[1], P[11], P[12]
     liR, oR, lip, op = P[14][0], P[14][1], P[15][0], P[15][1]
     rot = P[18][0, 0:3, 0:3]
@@ -146,19 +146,15 @@ def _k_tip(P: Any, tip: Any) -> None:
         tip[m] = (R[m, 0] * fp[0] + R[m, 1] * fp[1] + R[m, 2] * fp[2]) + op[fj, m]
 
 
-def _k_contact_u(P: Any, qu: Any, vu: Any, tau_cu: Any) -> Any:
-    """Gap [m], force [N] at (qu, vu) (URDF coordinates, kinematics done); tau_cu += J^T f."""
-    ji, jA, mi, mf, anc = P[0], P[1], P[2], P[4], P[5]
+def _k_tip_jacobian(P: Any, tip: Any, J: Any) -> None:
+    """Linear tip Jacobian [m/rad], world axes, URDF coordinates, into J (3, n).
+
+    Kinematics and ``tip`` done.
+    """
+    ji, jA, anc = P[0], P[1], P[5]
     oR, op = P[14][1], P[15][1]
-    J = P[19]
-    tip, w, r = P[17][1, 0:3], P[17][2, 0:3], P[17][3, 0:3]
+    w, r = P[17][2, 0:3], P[17][3, 0:3]
     n = ji.shape[0]
-    _k_tip(P, tip)
-    g = 0.0
-    for m in range(3):
-        g += mf[3 + m] * (tip[m] - mf[6 + m])
-    if g >= 0.0:
-        return g, 0.0
     for j in range(n):
         for m in range(3):
             J[m, j] = 0.0
@@ -173,6 +169,21 @@ def _k_contact_u(P: Any, qu: Any, vu: Any, tau_cu: Any) -> Any:
             else:
                 for m in range(3):
                     J[m, j] = w[m]
+
+
+def _k_contact_u(P: Any, qu: Any, vu: Any, tau_cu: Any) -> Any:
+    """Gap [m], force [N] at (qu, vu) (URDF coordinates, kinematics done); tau_cu += J^T f."""
+    ji, mi, mf = P[0], P[2], P[4]
+    J = P[19]
+    tip = P[17][1, 0:3]
+    n = ji.shape[0]
+    _k_tip(P, tip)
+    g = 0.0
+    for m in range(3):
+        g += mf[3 + m] * (tip[m] - mf[6 + m])
+    if g >= 0.0:
+        return g, 0.0
+    _k_tip_jacobian(P, tip, J)
     rate = 0.0
     if mf[10] > 0.0:
         for m in range(3):
@@ -192,18 +203,19 @@ def _k_contact_u(P: Any, qu: Any, vu: Any, tau_cu: Any) -> Any:
     return g, F
 
 
-def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
-    """Featherstone's articulated-body algorithm (Pinocchio's conventions), kinematics done.
+def _k_bodies(P: Any, vu: Any) -> None:
+    """First pass of the recursive algorithms (kinematics done), into the workspace of P.
 
-    Works in the workspace arrays of P (no allocation)."""
-    ji, jA, inert, mf = P[0], P[1], P[6], P[4]
+    Joint motion subspaces S_i, force transforms Xf_i of liM_i, body velocities v_i [m/s,
+    rad/s], velocity-product accelerations c_i = v_i x S_i vu_i and bias forces
+    p_i = v_i x* (I_i v_i), each in body i's frame (Pinocchio's conventions).
+    """
+    ji, jA, inert = P[0], P[1], P[6]
     liR, lip = P[14][0], P[15][0]
-    W6, W66, tv, tm = P[16], P[20], P[17], P[18]
-    vel, cb, pA, U, S, acc = W6[0], W6[1], W6[2], W6[3], W6[4], W6[5]
-    IA, Xf = W66[0], W66[1]
-    D, uu = P[13][5], P[13][6]
-    v, h, pa, ai, a0 = tv[4], tv[5], tv[6], tv[7], tv[8]
-    Ia, T1 = tm[1], tm[2]
+    W6, W66, tv = P[16], P[20], P[17]
+    vel, cb, pA, S = W6[0], W6[1], W6[2], W6[4]
+    Xf = W66[1]
+    v, h = tv[4], tv[5]
     n = ji.shape[0]
     for i in range(n):
         R = liR[i]
@@ -259,6 +271,23 @@ def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
         pA[i, 3] = av[1] * fa[2] - av[2] * fa[1] + lw[1] * fl[2] - lw[2] * fl[1]
         pA[i, 4] = av[2] * fa[0] - av[0] * fa[2] + lw[2] * fl[0] - lw[0] * fl[2]
         pA[i, 5] = av[0] * fa[1] - av[1] * fa[0] + lw[0] * fl[1] - lw[1] * fl[0]
+
+
+def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
+    """Featherstone's articulated-body algorithm (Pinocchio's conventions), kinematics done.
+
+    Works in the workspace arrays of P (no allocation).
+    """
+    ji, inert, mf = P[0], P[6], P[4]
+    W6, W66, tv, tm = P[16], P[20], P[17], P[18]
+    cb, pA, U, S, acc = W6[1], W6[2], W6[3], W6[4], W6[5]
+    IA, Xf = W66[0], W66[1]
+    D, uu = P[13][5], P[13][6]
+    v, pa, ai, a0 = tv[4], tv[6], tv[7], tv[8]
+    Ia, T1 = tm[1], tm[2]
+    n = ji.shape[0]
+    _k_bodies(P, vu)
+    for i in range(n):
         for a in range(6):
             for c in range(6):
                 IA[i, a, c] = inert[i, a, c]
@@ -299,6 +328,230 @@ def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
         for c in range(6):
             acc[i, c] = ai[c] + S[i, c] * qdd
         au[i] = qdd
+
+
+def _k_nle(P: Any, out: Any) -> None:
+    """Nonlinear effects h = C(q, v) v + g(q) [N m], URDF coordinates, into out (n,).
+
+    Recursive Newton-Euler with zero joint acceleration (Pinocchio's nonLinearEffects);
+    `_k_fk` and `_k_bodies` done. Gravity enters as the base acceleration -g.
+    """
+    ji, inert, mf = P[0], P[6], P[4]
+    W6, W66, tv = P[16], P[20], P[17]
+    cb, pA, S, acc, f = W6[1], W6[2], W6[4], W6[5], W6[6]
+    Xf = W66[1]
+    a0, h6 = tv[8], tv[5]
+    n = ji.shape[0]
+    for c in range(3):
+        a0[c] = -mf[c]
+        a0[3 + c] = 0.0
+    for i in range(n):
+        par = ji[i, 0]
+        ap = a0 if par < 0 else acc[par]
+        _mtv_into(Xf[i], ap, acc[i])
+        for c in range(6):
+            acc[i, c] += cb[i, c]
+        _mv_into(inert[i], acc[i], f[i])
+        for c in range(6):
+            f[i, c] += pA[i, c]
+    for i in range(n - 1, -1, -1):
+        out[i] = _dot(S[i], f[i])
+        par = ji[i, 0]
+        if par >= 0:
+            _mv_into(Xf[i], f[i], h6)
+            for c in range(6):
+                f[par, c] += h6[c]
+
+
+def _k_crba(P: Any, M: Any) -> None:
+    """Joint-space inertia M(q) [kg m^2], URDF coordinates, full symmetric, into M (n, n).
+
+    Composite rigid-body algorithm; `_k_fk` and `_k_bodies` done (uses S and Xf).
+    """
+    ji, inert = P[0], P[6]
+    W6, W66, tv, tm = P[16], P[20], P[17], P[18]
+    S = W6[4]
+    Ic, Xf = W66[0], W66[1]
+    F, G = tv[4], tv[5]
+    T1, T2 = tm[1], tm[2]
+    n = ji.shape[0]
+    for i in range(n):
+        for a in range(6):
+            for c in range(6):
+                Ic[i, a, c] = inert[i, a, c]
+    for i in range(n - 1, -1, -1):
+        _mv_into(Ic[i], S[i], F)
+        M[i, i] = _dot(S[i], F)
+        j = i
+        while ji[j, 0] >= 0:
+            _mv_into(Xf[j], F, G)
+            for c in range(6):
+                F[c] = G[c]
+            j = ji[j, 0]
+            M[i, j] = _dot(S[j], F)
+            M[j, i] = M[i, j]
+        par = ji[i, 0]
+        if par >= 0:
+            _mm_into(Xf[i], Ic[i], T1)
+            _mmt_into(T1, Xf[i], T2)
+            for a in range(6):
+                for c in range(6):
+                    Ic[par, a, c] += T2[a, c]
+
+
+def _k_sign(x: float) -> float:
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    return x
+
+
+def _k_smc(Pc: Any, C: Any, cs: Any, q: Any, v: Any, z: Any, u: Any, tele: Any) -> None:
+    """One sample of `SlidingModeController.torque` (law 13, observers 35-36) into u (n,).
+
+    Pc: the controller robot's packed model (`_kernel_params`); C: its gains, options and
+    observer matrices (`pegasus.integration.controller_params`); cs: its state
+    [x1, eta, q_prev, v_hat, z_hat, xi] (7 n,), advanced in place; q: measured positions
+    [rad], v, z: true velocity and Dahl state (full mode) [rad/s, N m]; tele (4 n + 1,):
+    [s, u_inf, x3, x4, model contact force F]. Same equations in the same order as the
+    Python controller, so the same torque to rounding.
+    """
+    ji, Tm = Pc[0], Pc[7]
+    n = ji.shape[0]
+    G, fl, wl, sc, dahl, Ad, Bd, Ck, wk, wm, xn = (
+        C[0], C[1], C[2], C[3], C[4], C[5], C[6], C[7], C[8], C[9], C[10]
+    )
+    qd, lam, mu, nu, beta, sigma0, phi, aqd = G[0], G[1], G[2], G[3], G[4], G[5], G[6], G[7]
+    x2, x3, x4, uinf, s, sw, inner, qu, x3u, hu, hp, tc = (
+        wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7], wk[8], wk[9], wk[10], wk[11]
+    )
+    Mu, Mt, TM, J, Jp = wm[0], wm[1], wm[2], Pc[19], C[11]
+    tip = Pc[17][1, 0:3]
+    ts, da, dts, zts = sc[0], sc[1], sc[2], sc[3]
+    x1 = cs[0:n]
+    eta = cs[n : 2 * n]
+    qprev = cs[2 * n : 3 * n]
+    vh = cs[3 * n : 4 * n]
+    zh = cs[4 * n : 5 * n]
+    xi = cs[5 * n : 7 * n]
+    for i in range(n):
+        x2[i] = q[i] - qd[i]
+    # (x3, x4): true (full mode) or filtered difference and Dahl model (output mode)
+    if fl[0] != 0:
+        for i in range(n):
+            diff = (q[i] - qprev[i]) / dts
+            vh[i] = da * vh[i] + (1.0 - da) * diff
+            qprev[i] = q[i]
+            x3[i] = vh[i]
+        for i in range(n):
+            if fl[6] != 0:
+                zo = zh[i]
+                zinf = dahl[1, i] * _k_sign(x3[i])
+                decay = math.exp(-dahl[0, i] * abs(x3[i]) * zts / dahl[1, i])
+                zh[i] = zinf + (zo - zinf) * decay
+                x4[i] = zo
+            else:
+                x4[i] = 0.0
+    else:
+        for i in range(n):
+            x3[i] = v[i]
+            x4[i] = z[i] if fl[6] != 0 else 0.0
+    # u_inf = Ck xi, then xi <- Ad xi + Bd (q - q_d) (eq 35-36, exact ZOH)
+    if fl[1] != 0:
+        _mv_into(Ck, xi, uinf)
+        _mv_into(Ad, xi, xn)
+        for r in range(2 * n):
+            acc = 0.0
+            for i in range(n):
+                acc += Bd[r, i] * (q[i] - aqd[i])
+            xn[r] += acc
+        for r in range(2 * n):
+            xi[r] = xn[r]
+    else:
+        for i in range(n):
+            uinf[i] = 0.0
+    for i in range(n):
+        s[i] = nu[i] * x1[i] + mu[i] * x2[i] + x3[i] - eta[i]
+        if fl[2] != 0:
+            sw[i] = min(max(s[i] / phi[i], -1.0), 1.0)
+        else:
+            sw[i] = _k_sign(s[i])
+        if fl[4] != 0:
+            inner[i] = x2[i] + x3[i] - uinf[i] + lam[i] * s[i]
+        else:
+            inner[i] = nu[i] * x2[i] + mu[i] * x3[i] - uinf[i] + lam[i] * s[i]
+        if fl[3] != 0:
+            inner[i] = inner[i] + beta[i] * sw[i]
+    ident = Pc[2][6] != 0
+    if ident:
+        for i in range(n):
+            qu[i] = q[i]
+            x3u[i] = x3[i]
+    else:
+        _mv_into(Tm[0], q, qu)
+        _mv_into(Tm[0], x3, x3u)
+    _k_fk(Pc, qu)
+    _k_bodies(Pc, x3u)
+    _k_nle(Pc, hu)
+    _k_crba(Pc, Mu)
+    # contact feed-forward tau_c = J^T (F n) of the controller's wall model (eq 6)
+    F = 0.0
+    for i in range(n):
+        tc[i] = 0.0
+    if fl[5] != 0 and fl[7] != 0:
+        _k_tip(Pc, tip)
+        g = 0.0
+        for m in range(3):
+            g += wl[m] * (tip[m] - wl[3 + m])
+        if g < 0.0:
+            F = -wl[6] * g - wl[7] * 0.0
+            if not F > 0.0:
+                F = 0.0
+        if F != 0.0:
+            _k_tip_jacobian(Pc, tip, J)
+            if ident:
+                for m in range(3):
+                    for i in range(n):
+                        Jp[m, i] = J[m, i]
+            else:
+                _mm_into(J, Tm[0], Jp)
+            for i in range(n):
+                acc = 0.0
+                for m in range(3):
+                    acc += Jp[m, i] * (F * wl[m])
+                tc[i] = acc
+    if ident:
+        for i in range(n):
+            hp[i] = hu[i]
+        for a in range(n):
+            for c in range(n):
+                Mt[a, c] = Mu[a, c]
+    else:
+        _mtv_into(Tm[0], hu, hp)
+        # M = (T^T Mu) T
+        for a in range(n):
+            for c in range(n):
+                acc = 0.0
+                for r in range(n):
+                    acc += Tm[0][r, a] * Mu[r, c]
+                TM[a, c] = acc
+        _mm_into(TM, Tm[0], Mt)
+    for i in range(n):
+        acc = 0.0
+        for c in range(n):
+            acc += Mt[i, c] * inner[c]
+        u[i] = hp[i] + sigma0[i] * x3[i] + x4[i] - tc[i] - acc
+        if fl[3] == 0:
+            u[i] = u[i] - beta[i] * sw[i]
+    for i in range(n):
+        x1[i] = x1[i] + ts * x2[i]
+        eta[i] = eta[i] + ts * uinf[i]
+        tele[i] = s[i]
+        tele[n + i] = uinf[i]
+        tele[2 * n + i] = x3[i]
+        tele[3 * n + i] = x4[i]
+    tele[4 * n] = F
 
 
 def _k_rhs(P: Any, t: float, y: Any, tau: Any, out: Any) -> None:
@@ -531,8 +784,9 @@ def _k_check(y: Any, n: int, max_speed: float, ctr: Any, max_evals: int) -> int:
 
 
 _KERNEL_NAMES = (
-    "_mm_into", "_mmt_into", "_mv_into", "_mtv_into", "_dot", "_k_rot", "_k_fk", "_k_tip", "_k_contact_u", "_k_aba",
-    "_k_rhs", "_k_sample_info",
+    "_mm_into", "_mmt_into", "_mv_into", "_mtv_into", "_dot", "_k_rot", "_k_fk", "_k_tip",
+    "_k_tip_jacobian", "_k_contact_u", "_k_bodies", "_k_aba", "_k_nle", "_k_crba", "_k_sign",
+    "_k_smc", "_k_rhs", "_k_sample_info",
     "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_check",
 )
 _KERNELS: dict[str, Any] = {}

@@ -27,6 +27,7 @@ class _Recorder:
             k: [] for k in ("t", "q", "v", "z", "tau", "F", "gap", "tip", "sample")
         }
         self.tele: dict[str, list[Any]] = {}
+        self.tele_rows: list[FloatArray] = []
 
     def add(
         self,
@@ -61,10 +62,26 @@ class _Recorder:
         for k, val in values.items():
             self.tele.setdefault(k, []).append(np.array(val, dtype=float, copy=True))
 
+    def add_telemetry_row(self, t: float, row: FloatArray) -> None:
+        """Telemetry of the compiled controller: [s, u_inf, x3_hat, x4_hat, F] (4 n + 1,)."""
+        self.tele.setdefault("t", []).append(t)
+        self.tele_rows.append(row.copy())
+
+    def _split_telemetry_rows(self, n: int) -> None:
+        if not self.tele_rows:
+            return
+        from pegasus.integration.controller_params import TELEMETRY_KEYS
+
+        rows = np.array(self.tele_rows, dtype=float)
+        for j, key in enumerate(TELEMETRY_KEYS):
+            self.tele[key] = list(rows[:, j * n : (j + 1) * n])
+        self.tele_rows = []
+
     def columns(self, n: int) -> dict[str, Any]:
         """The rows as the time-major arrays of `SimulationResult` (n joints)."""
         r = self.rows
         N = len(r["t"])
+        self._split_telemetry_rows(n)
 
         def stack(key: str, width: int) -> FloatArray:
             return np.array(r[key], dtype=float).reshape(N, width)
