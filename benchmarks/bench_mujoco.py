@@ -1,6 +1,7 @@
 """(c) The paper's closed loop in MuJoCo vs pegasus, in the same run: wall times and results.
 
 Run: python benchmarks/bench_mujoco.py [--repeat 5] [--duration 10] [--steps 1e-4 1e-3]
+     [--controller compiled|python] [--rtol R --atol A]
 
 Plant: benchmarks/pegasus_mjcf.py (Table 1 arm, relative hinges as urdf/pegasus.urdf, contacts
 disabled), integrator implicitfast. Each MuJoCo step, in Python, between mj_step1 (kinematics
@@ -15,8 +16,11 @@ and velocities at the current state) and mj_step2 (accelerations and the implici
 
 Controller: a fresh ``build(paper_scenario()).controller`` (SMC + H-inf, output feedback)
 called at 1 kHz with a Measurement of MuJoCo's state in paper coordinates (q = T^-1 q_urdf),
-torque held between samples (ZOH). Pegasus: ``run_scenario(paper_scenario())``, interleaved
-with the MuJoCo runs so machine load hits both alike.
+torque held between samples (ZOH). The same controller code drives both loops: by default
+pegasus's compiled law (`_ControllerKernel`, what `simulate` runs), with ``--controller
+python`` the SlidingModeController object. Pegasus: ``run_scenario(paper_scenario())``
+(``--rtol``/``--atol`` change its tolerances), interleaved with the MuJoCo runs so machine
+load hits both alike.
 
 Why implicitfast and not RK4: the spring, friction, disturbance and control forces are applied
 from Python through qfrc_applied, held over a step. With RK4 they would be frozen over the four
@@ -43,8 +47,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 import pegasus_mjcf  # noqa: E402
 
+from pegasus import IntegratorOptions  # noqa: E402
 from pegasus.control.base import Measurement  # noqa: E402
 from pegasus.dynamics import load_pegasus  # noqa: E402
+from pegasus.integration.controller_params import _ControllerKernel  # noqa: E402
 from pegasus.metrics import REBOUND_THRESHOLD_M  # noqa: E402
 from pegasus.scenario import build, paper_scenario, run_scenario  # noqa: E402
 
@@ -84,10 +90,13 @@ def equivalence(samples: int = 200, seed: int = 0) -> dict[str, float]:
 
 
 # ------------------------------------------------------------------------------ closed loop
-def run_mujoco(dt: float, duration: float, glue: str = "scalar") -> dict[str, Any]:
+def run_mujoco(dt: float, duration: float, glue: str = "scalar",
+               controller: str = "compiled") -> dict[str, Any]:
     """The paper's closed loop in MuJoCo at step dt [s]; returns timings and metrics.
 
     glue: "scalar" (per-step forces on Python floats) or "numpy" (on 3-vectors, ~1 us per op).
+    controller: "compiled" (pegasus's compiled law, as pegasus runs it by default) or
+    "python" (the SlidingModeController object).
     """
     t_build = time.perf_counter()
     setup = build(paper_scenario())
@@ -155,7 +164,12 @@ def run_mujoco(dt: float, duration: float, glue: str = "scalar") -> dict[str, An
                 meas = Measurement(t, Tinv @ d.qpos, vp, zc, F, Ts)
                 if kk == 0:
                     ctrl.reset(meas)
-                tau = np.asarray(ctrl.torque(meas), dtype=float)
+                    ck = _ControllerKernel.pack(ctrl) if controller == "compiled" else None
+                if ck is not None:
+                    ck.step(meas.q, meas.v, meas.friction_state)
+                    tau = ck.u
+                else:
+                    tau = np.asarray(ctrl.torque(meas), dtype=float)
                 tau0, tau1, tau2 = tau.tolist()
                 t_s[kk] = t
                 q_s[kk] = meas.q
@@ -235,10 +249,14 @@ def run_mujoco(dt: float, duration: float, glue: str = "scalar") -> dict[str, An
     }
 
 
-def run_pegasus(duration: float) -> dict[str, Any]:
+def run_pegasus(duration: float, controller: str = "compiled", rtol: float | None = None,
+                atol: float | None = None) -> dict[str, Any]:
     """pegasus's own simulation of the paper scenario via run_scenario."""
     t0 = time.perf_counter()
-    r = run_scenario(paper_scenario(), duration=duration)
+    sim = paper_scenario().simulation
+    opts = IntegratorOptions(rtol=rtol or sim.rtol, atol=atol or sim.atol,
+                             compiled_controller=controller == "compiled")
+    r = run_scenario(paper_scenario(), duration=duration, options=opts)
     total = time.perf_counter() - t0
     mt = r.metrics
     return {
@@ -292,11 +310,21 @@ def main() -> None:
     ap.add_argument("--steps", type=float, nargs="+", default=[1e-4, 1e-3])
     ap.add_argument("--glue", choices=("scalar", "numpy"), default="scalar",
                     help="per-step force code on Python floats or on numpy 3-vectors")
+    ap.add_argument("--controller", choices=("compiled", "python"), default="compiled",
+                    help="the controller in both loops: pegasus's compiled law or the Python "
+                         "SlidingModeController object")
+    ap.add_argument("--rtol", type=float, default=None,
+                    help="pegasus's integrator rtol (default: the scenario's, 1e-8)")
+    ap.add_argument("--atol", type=float, default=None,
+                    help="pegasus's integrator atol (default: the scenario's, 1e-10)")
     a = ap.parse_args()
     cmd = (f"python benchmarks/bench_mujoco.py --repeat {a.repeat} --duration {a.duration} "
-           f"--steps {' '.join(repr(s) for s in a.steps)} --glue {a.glue}")
+           f"--steps {' '.join(repr(s) for s in a.steps)} --glue {a.glue} "
+           f"--controller {a.controller}"
+           + (f" --rtol {a.rtol:g}" if a.rtol else "") + (f" --atol {a.atol:g}" if a.atol else ""))
     print(f"command: {cmd}")
-    print(f"mujoco {mujoco.__version__}, integrator implicitfast, contacts disabled, glue {a.glue}")
+    print(f"mujoco {mujoco.__version__}, integrator implicitfast, contacts disabled, glue "
+          f"{a.glue}, controller {a.controller} in both loops")
 
     eq = equivalence()
     print("equivalence MuJoCo vs pegasus (URDF coordinates, 200 random states), max |diff|:")
@@ -304,15 +332,15 @@ def main() -> None:
           f"{eq['bias']:.3e} N m, gravity {eq['gravity']:.3e} N m, tip {eq['tip']:.3e} m, "
           f"tip Jacobian {eq['jac']:.3e} m")
 
-    run_pegasus(0.01)  # warm-up: numba cache load / JIT
+    run_pegasus(0.01, a.controller, a.rtol, a.atol)  # warm-up: numba cache load / JIT
     for dt in a.steps:
-        run_mujoco(dt, 0.01, a.glue)
+        run_mujoco(dt, 0.01, a.glue, a.controller)
     peg: list[dict[str, Any]] = []
     mj: dict[float, list[dict[str, Any]]] = {dt: [] for dt in a.steps}
     for i in range(a.repeat):
-        peg.append(run_pegasus(a.duration))
+        peg.append(run_pegasus(a.duration, a.controller, a.rtol, a.atol))
         for dt in a.steps:
-            mj[dt].append(run_mujoco(dt, a.duration, a.glue))
+            mj[dt].append(run_mujoco(dt, a.duration, a.glue, a.controller))
         print(f"  repeat {i + 1}: pegasus {peg[-1]['wall_s']:.3f} s, " + ", ".join(
             f"mujoco {dt:g} {mj[dt][-1]['wall_s']:.3f} s" for dt in a.steps), flush=True)
 

@@ -6,7 +6,10 @@ synthesis, simulate, metrics) written as a CSV row. workers=1 runs in this proce
 workers=2 is a process pool (its start-up, including numba's cache load in each worker, is
 part of the measured time, as a user pays it).
 
-Run: python benchmarks/bench_sweep.py [--runs 16] [--duration 2.0] [--repeat 5]
+Run: python benchmarks/bench_sweep.py [--runs 64] [--duration 2.0] [--repeat 5] [--cli]
+
+--cli also times the command line end to end (`pegasus sweep SPEC --workers N`, a new process
+each time, so both worker counts pay the interpreter, imports and the numba cache load).
 """
 
 from __future__ import annotations
@@ -14,25 +17,45 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 from pegasus.study.sweep import SweepSpec, run_sweep
 
+SPEC_TOML = """[sweep]
+base = "paper"
+duration_s = {duration}
+kind = "random"
+samples = {runs}
+seed = 0
+
+[parameters]
+"wall.stiffness_N_m" = {{low = 1e3, high = 1e4, log = true}}
+"initial.v_deg_s" = [[0.0, 0.0, 0.0], [0.0, 45.0, 0.0]]
+"""
+
+
+def spec_file(runs: int, duration: float, tmp: Path) -> Path:
+    p = tmp / f"spec-{runs}-{duration}.toml"
+    p.write_text(SPEC_TOML.format(runs=runs, duration=duration))
+    return p
+
 
 def spec(runs: int, duration: float) -> SweepSpec:
-    return SweepSpec.from_dict(
-        {
-            "sweep": {"base": "paper", "duration_s": duration, "kind": "random",
-                      "samples": runs, "seed": 0},
-            "parameters": {
-                "wall.stiffness_N_m": {"low": 1e3, "high": 1e4, "log": True},
-                "initial.v_deg_s": [[0.0, 0.0, 0.0], [0.0, 45.0, 0.0]],
-            },
-        },
-        source="bench_sweep",
-    )
+    with tempfile.TemporaryDirectory() as d:
+        return SweepSpec.from_toml(spec_file(runs, duration, Path(d)))
+
+
+def once_cli(spec_path: Path, workers: int, tmp: Path) -> float:
+    out = tmp / f"cli-{workers}-{time.monotonic_ns()}.csv"
+    cmd = [sys.executable, "-m", "pegasus.cli", "sweep", str(spec_path), "--out", str(out),
+           "--workers", str(workers)]
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True)
+    return time.perf_counter() - t0
 
 
 def once(sp: SweepSpec, workers: int, tmp: Path) -> float:
@@ -47,26 +70,35 @@ def once(sp: SweepSpec, workers: int, tmp: Path) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--runs", type=int, default=16)
+    ap.add_argument("--runs", type=int, default=64)
     ap.add_argument("--duration", type=float, default=2.0)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--cli", action="store_true", help="also time `pegasus sweep` end to end")
     a = ap.parse_args()
     sp = spec(a.runs, a.duration)
     times: dict[int, list[float]] = {1: [], 2: []}
+    cli: dict[int, list[float]] = {1: [], 2: []}
+    load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         once(spec(2, 0.05), 1, tmp)  # numba cache load and imports, outside the timing
         for _ in range(a.repeat):
             for w in (1, 2):
                 times[w].append(once(sp, w, tmp))
+                if a.cli:
+                    cli[w].append(once_cli(spec_file(a.runs, a.duration, tmp), w, tmp))
     print(f"command: python benchmarks/bench_sweep.py --runs {a.runs} --duration "
-          f"{a.duration} --repeat {a.repeat}")
-    print(f"cores: {os.cpu_count()}, load average before: {os.getloadavg()[0]:.2f}")
-    med = {w: statistics.median(ts) for w, ts in times.items()}
-    for w, ts in times.items():
-        print(f"workers={w}: median {med[w]:.2f} s for {a.runs} runs of {a.duration:g} s "
-              f"({a.runs / med[w]:.2f} runs/s; runs {[round(t, 2) for t in ts]})")
-    print(f"speed-up 2 workers / 1 worker: {med[1] / med[2]:.2f}x")
+          f"{a.duration} --repeat {a.repeat}" + (" --cli" if a.cli else ""))
+    print(f"cores: {os.cpu_count()}, load average before: {load:.2f}")
+    for label, tab in (("run_sweep in this process", times), ("pegasus sweep (CLI)", cli)):
+        if not tab[1]:
+            continue
+        med = {w: statistics.median(ts) for w, ts in tab.items()}
+        print(f"{label}:")
+        for w, ts in tab.items():
+            print(f"  workers={w}: median {med[w]:.2f} s for {a.runs} runs of {a.duration:g} s "
+                  f"({a.runs / med[w]:.2f} runs/s; runs {[round(t, 2) for t in ts]})")
+        print(f"  speed-up 2 workers / 1 worker: {med[1] / med[2]:.2f}x")
 
 
 if __name__ == "__main__":

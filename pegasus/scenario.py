@@ -27,6 +27,9 @@ from numpy.typing import NDArray
 
 from pegasus.errors import PegasusError, ScenarioError
 
+if typing.TYPE_CHECKING:
+    from pegasus.simulator import IntegratorOptions
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -697,10 +700,13 @@ def run_scenario(
     controller: str | None = None,
     mode: str | None = None,
     duration: float | None = None,
+    options: IntegratorOptions | None = None,
 ) -> ScenarioRun:
     """Build and simulate a scenario; metrics per `pegasus.metrics.closed_loop_metrics`.
 
-    A diverged run raises `SimulationDiverged` with the partial result attached.
+    ``options`` replaces the integrator options (default: the scenario's rtol and atol,
+    the other `IntegratorOptions` defaults). A diverged run raises `SimulationDiverged`
+    with the partial result attached.
     """
     from pegasus.metrics import closed_loop_metrics
     from pegasus.simulator import IntegratorOptions, simulate
@@ -723,7 +729,7 @@ def run_scenario(
         torque_disturbance=setup.torque_disturbance,
         friction_disturbance=setup.friction_disturbance,
         sensor_noise=setup.sensor_noise,
-        options=IntegratorOptions(rtol=sim.rtol, atol=sim.atol),
+        options=options or IntegratorOptions(rtol=sim.rtol, atol=sim.atol),
     )
     result.info.setdefault("wall_time_s", time.perf_counter() - t0)
     result.metadata.update(

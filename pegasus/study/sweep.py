@@ -573,8 +573,15 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> E
         return ExecutorHandle(InlineExecutor(), "in-process", lazy=True)
     import multiprocessing
 
-    # spawn: workers start clean (no inherited threads from tqdm, dask or BLAS).
-    ctx = multiprocessing.get_context("spawn")
+    # Workers never fork the caller (no inherited threads from tqdm, dask or BLAS): they fork
+    # from a single-threaded fork server that has imported and warmed pegasus once
+    # (`pegasus.study._warm_worker`), so a worker starts in milliseconds instead of ~1 s;
+    # spawn where there is no fork server (Windows).
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["pegasus.study._warm_worker"])
+    else:  # pragma: no cover - Windows
+        ctx = multiprocessing.get_context("spawn")
     return ExecutorHandle(
         cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx), f"{n} local processes"
     )
