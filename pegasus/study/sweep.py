@@ -577,9 +577,11 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> E
     # from a single-threaded fork server that has imported and warmed pegasus once
     # (`pegasus.study._warm_worker`), so a worker starts in milliseconds instead of ~1 s;
     # spawn where there is no fork server (Windows).
+    ctx: multiprocessing.context.BaseContext
     if "forkserver" in multiprocessing.get_all_start_methods():
-        ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["pegasus.study._warm_worker"])
+        fs = multiprocessing.get_context("forkserver")
+        fs.set_forkserver_preload(["pegasus.study._warm_worker"])
+        ctx = fs
     else:  # pragma: no cover - Windows
         ctx = multiprocessing.get_context("spawn")
     return ExecutorHandle(
