@@ -79,7 +79,7 @@ class _ControllerKernel:
         G[0] = ctrl.q_d
         G[1], G[2], G[3], G[4] = ctrl._lam, ctrl._mu, ctrl._nu, ctrl._beta
         G[5] = ctrl._sigma0
-        G[6] = ctrl.phi if ctrl.phi.shape == (n,) else np.broadcast_to(ctrl.phi, (n,))
+        G[6] = ctrl.phi
         att = ctrl.attenuator
         wall = ctrl.wall
         fr = ctrl.friction

@@ -42,17 +42,6 @@ def _mm_into(A: Any, B: Any, out: Any) -> None:
             out[i, j] = acc
 
 
-def _mmt_into(A: Any, B: Any, out: Any) -> None:
-    """Out = A @ B.T (out must not alias A or B)."""
-    m, k = A.shape
-    for i in range(m):
-        for j in range(B.shape[0]):
-            acc = 0.0
-            for r in range(k):
-                acc += A[i, r] * B[j, r]
-            out[i, j] = acc
-
-
 def _mv_into(A: Any, x: Any, out: Any) -> None:
     """Out = A @ x (out must not alias x)."""
     m, k = A.shape
@@ -308,7 +297,7 @@ def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
             for a in range(6):
                 pa[a] = pA[i, a] + pa[a] + Ui[a] * r
             _mm_into(Xf[i], Ia, T1)
-            _mmt_into(T1, Xf[i], Ia)
+            _mm_into(T1, Xf[i].T, Ia)
             for a in range(6):
                 for c in range(6):
                     IA[par, a, c] += Ia[a, c]
@@ -393,7 +382,7 @@ def _k_crba(P: Any, M: Any) -> None:
         par = ji[i, 0]
         if par >= 0:
             _mm_into(Xf[i], Ic[i], T1)
-            _mmt_into(T1, Xf[i], T2)
+            _mm_into(T1, Xf[i].T, T2)
             for a in range(6):
                 for c in range(6):
                     Ic[par, a, c] += T2[a, c]
@@ -784,13 +773,13 @@ def _k_check(y: Any, n: int, max_speed: float, ctr: Any, max_evals: int) -> int:
 
 
 _KERNEL_NAMES = (
-    "_mm_into", "_mmt_into", "_mv_into", "_mtv_into", "_dot", "_k_rot", "_k_fk", "_k_tip",
+    "_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_rot", "_k_fk", "_k_tip",
     "_k_tip_jacobian", "_k_contact_u", "_k_bodies", "_k_aba", "_k_nle", "_k_crba", "_k_sign",
     "_k_smc", "_k_rhs", "_k_sample_info",
     "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_check",
 )
 _KERNELS: dict[str, Any] = {}
-_INLINE = ("_mm_into", "_mmt_into", "_mv_into", "_mtv_into", "_dot", "_k_rot", "_k_tip")
+_INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_rot", "_k_tip")
 
 
 def numba_available() -> bool:
