@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import logging
+import math
 import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
@@ -50,6 +51,10 @@ logger.addHandler(logging.NullHandler())
 
 def as_vector(name: str, x: ArrayLike, n: int) -> FloatArray:
     """Return ``x`` as a finite float vector of shape (n,), or raise `ShapeError`."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
+        # one dot product tests finiteness (a huge finite x overflows and takes the full test)
+        if math.isfinite(float(x @ x)):
+            return x
     try:
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -312,9 +317,7 @@ class RobotModel:
 
     def mass_matrix(self, q: ArrayLike) -> FloatArray:
         """Inertia matrix M(q) [kg m^2], shape (n, n), symmetric positive definite."""
-        Mu = np.asarray(pin.crba(self.model, self.data, self._q(q))).reshape(self.n, self.n)
-        Mu = np.triu(Mu) + np.triu(Mu, 1).T
-        return np.asarray(self.coordinates.matrix_from_urdf(Mu))
+        return self._mass_matrix_u(self._q(q))
 
     def coriolis_matrix(self, q: ArrayLike, v: ArrayLike) -> FloatArray:
         """Coriolis/centripetal matrix C(q, v) [kg m^2/s], shape (n, n).
@@ -332,8 +335,7 @@ class RobotModel:
 
     def nonlinear_effects(self, q: ArrayLike, v: ArrayLike) -> FloatArray:
         """C(q, v) v + G(q) [N m], shape (n,)."""
-        h = pin.nonLinearEffects(self.model, self.data, self._q(q), self._v(v))
-        return np.asarray(self.coordinates.force_from_urdf(np.array(h)))
+        return self._nonlinear_effects_u(self._q(q), self._v(v))
 
     def inverse_dynamics(self, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> FloatArray:
         """RNEA: tau = M(q) a + C(q, v) v + G(q) [N m], shape (n,)."""
@@ -381,15 +383,11 @@ class RobotModel:
     # ----------------------------------------------------------------- tip kinematics
     def tip_position(self, q: ArrayLike) -> FloatArray:
         """Position of the tip frame's origin [m], world axes, shape (3,)."""
-        pin.forwardKinematics(self.model, self.data, self._q(q))
-        pin.updateFramePlacement(self.model, self.data, self.tip_frame_id)
-        return np.array(self.data.oMf[self.tip_frame_id].translation)
+        return self._tip_position_u(self._q(q))
 
     def tip_jacobian(self, q: ArrayLike) -> FloatArray:
         """Linear Jacobian of the tip, d p_tip / d q [m/rad], world axes, shape (3, n)."""
-        J = pin.computeFrameJacobian(self.model, self.data, self._q(q), self.tip_frame_id, _LWA)
-        J = np.asarray(J).reshape(6, self.n)[:3]
-        return np.asarray(self.coordinates.jacobian_from_urdf(J))
+        return self._tip_jacobian_u(self._q(q))
 
     def tip_velocity(self, q: ArrayLike, v: ArrayLike) -> FloatArray:
         """Linear velocity of the tip [m/s], world axes, shape (3,)."""
@@ -398,8 +396,8 @@ class RobotModel:
     # ----------------------------------------------------------------- unchecked fast paths
     # For controllers in the per-sample loop: the caller has validated its inputs once (finite
     # float arrays of shape (n,)) and passes URDF coordinates qu = T q, vu = T v (`_to_urdf`),
-    # so a sample converts q once instead of once per term. Same Pinocchio calls and the same
-    # arithmetic as the public methods above, hence the same results; no validation here.
+    # so a sample converts q once instead of once per term. The public methods above validate
+    # and then call these, so both give the same results; no validation here.
     def _to_urdf(self, x: FloatArray) -> FloatArray:
         """T x for a validated (n,) array (q, v or a), unchecked."""
         return self.coordinates.to_urdf(x)
