@@ -58,9 +58,12 @@ from pegasus.integration.dopri import (
 )
 from pegasus.integration.kernel_params import _kernel_params
 from pegasus.integration.kernels import (
+    _ST_ALL_SAMPLES,
     _ST_CROSS,
     _ST_DONE,
+    _ST_PAUSE,
     _ST_SLICE,
+    _ST_TORQUE,
     _ST_UNDERFLOW,
     _compiled,
     numba_available,
@@ -363,6 +366,8 @@ def simulate(
     h = min(h_max, 1e-4)
 
     ck: _ControllerKernel | None = None  # the controller as a kernel (compiled method)
+    noise = np.zeros((1, n))  # w0 at every sample, and the record blocks, for `_k_samples`
+    out: tuple[FloatArray, ...] | None = None
 
     def diverged(msg: str) -> SimulationDiverged:
         if ck is not None:
@@ -482,7 +487,98 @@ def simulate(
             max_gap_since_release = 0.0
         rec.add(plant, t, y, tau, sample=False)
 
-    for k in range(n_samples + 1):
+    def max_evals_left() -> int:
+        if opts.max_rhs_evaluations is None:
+            return -1
+        return opts.max_rhs_evaluations - plant.evaluations
+
+    def finish_interval_compiled(t_next: float, pending: tuple[Any, ...] | None) -> None:
+        """Integrate (compiled) to t_next, locating crossings; leaves t = t_next, sinfo updated.
+
+        ``pending``: a status the kernel already returned for this interval, handled first.
+        """
+        nonlocal t, h, max_gap_since_release
+        assert kern is not None and P is not None
+        while True:
+            if pending is None:
+                status, t, h, g_end, h_c, mg, t_bad = kern["_k_advance"](
+                    P, t, y, f0, h, h_max, t_next, tau, opts.rtol, opts.atol,
+                    opts.max_speed, in_contact, max_gap_since_release, ctr, max_evals_left(),
+                    ws, slice_steps,
+                )
+                if not in_contact:
+                    max_gap_since_release = mg
+            else:
+                status, g_end, h_c, t_bad = pending
+                pending = None
+            if status == _ST_DONE:
+                break
+            if status == _ST_SLICE:
+                check_state(t, y)  # raises when the wall-clock budget is spent
+                continue
+            if status == _ST_CROSS:
+                on_crossing(h_c, g_end)
+                h = max(min(h, t_next - t), 1e-9)
+                continue
+            if status == _ST_UNDERFLOW:
+                raise diverged(
+                    f"step size underflow at t = {t:.6g} s (h = {h:.3g} s): the system "
+                    "is too stiff; reduce the wall stiffness or the gains"
+                )
+            check_state(t_bad, ws[0] if t_bad != t else y)
+            raise diverged(f"integration failed at t = {t_bad:.6g} s")  # pragma: no cover
+        info["steps"] = int(ctr[0])
+        info["rejected_steps"] = int(ctr[1])
+        info["velocity_reversals"] = int(ctr[2])
+        t = t_next
+        kern["_k_sample_info"](P, y, sinfo)
+
+    def samples_compiled(k0: int) -> int:
+        """Samples k0, k0 + 1, ... in compiled calls (`_k_samples`).
+
+        Returns the last sample handled, its interval finished (n_samples at the end).
+        """
+        nonlocal t, h, tau, max_gap_since_release
+        assert kern is not None and ck is not None and out is not None
+        k_at = k0
+        while True:
+            status, k_at, t, h, g_end, h_c, mg, t_bad, rows = kern["_k_samples"](
+                P, ck.Pc, ck.C, ck.cs, y, f0, sinfo, ck.u, ck.tele, ck.qm, t0, Ts, k_at,
+                n_samples, t_end, h, h_max, opts.rtol, opts.atol, opts.max_speed, in_contact,
+                max_gap_since_release, ctr, max_evals_left(), ws, slice_steps, noise,
+                sensor_noise is not None, *out,
+            )
+            if not in_contact:
+                max_gap_since_release = mg
+            rec.add_rows(*(a[:rows] for a in out[:4]))
+            rec.add_telemetry_rows(out[0][:rows], out[4][:rows])
+            info["control_samples"] += rows
+            info["steps"] = int(ctr[0])
+            info["rejected_steps"] = int(ctr[1])
+            info["velocity_reversals"] = int(ctr[2])
+            tau = ck.u.copy()
+            plant.tau = tau
+            if status == _ST_ALL_SAMPLES:
+                return n_samples
+            if status == _ST_TORQUE:
+                raise diverged(
+                    f"controller returned a non-finite torque {ck.u.tolist()} at t = {t:.6g} "
+                    "s; check its gains and inputs"
+                )
+            if status == _ST_PAUSE:
+                check_state(t, y)
+                continue
+            # the kernel stopped inside sample k_at's interval: finish it here
+            t_next = min(t0 + (k_at + 1) * Ts, t_end)
+            finish_interval_compiled(t_next, (status, g_end, h_c, t_bad))
+            return k_at
+
+    k = -1
+    while k < n_samples:
+        k += 1
+        if k >= 1 and ck is not None:
+            k = samples_compiled(k)
+            continue
         t_k = t0 + k * Ts
         if k == n_samples and t_end - t_k < 1e-12:
             t_k = t_end
@@ -499,6 +595,8 @@ def simulate(
             if kern is not None and opts.compiled_controller:
                 ck = _ControllerKernel.pack(ctrl)
             info["controller"] = "compiled" if ck is not None else "python"
+            if ck is not None:
+                noise, out = _compiled_loop_arrays(sensor_noise, t0, Ts, n_samples, t_end, n)
         if ck is not None:
             ck.step(q_meas, v, z)
             tau_new = ck.u
@@ -527,42 +625,11 @@ def simulate(
             break
         # ---- integrate over [t, t_next] with the torque held
         if kern is not None:
-            assert P is not None
             if opts.max_wall_time is not None:
                 check_state(t, y)
             kern["_k_rhs"](P, t, y, tau, f0)
             ctr[3] += 1
-            max_evals = -1 if opts.max_rhs_evaluations is None else opts.max_rhs_evaluations
-            max_evals -= plant.evaluations
-            while True:
-                status, t, h, g_end, h_c, mg, t_bad = kern["_k_advance"](
-                    P, t, y, f0, h, h_max, t_next, tau, opts.rtol, opts.atol,
-                    opts.max_speed, in_contact, max_gap_since_release, ctr, max_evals, ws,
-                    slice_steps,
-                )
-                if not in_contact:
-                    max_gap_since_release = mg
-                if status == _ST_DONE:
-                    break
-                if status == _ST_SLICE:
-                    check_state(t, y)  # raises when the wall-clock budget is spent
-                    continue
-                if status == _ST_CROSS:
-                    on_crossing(h_c, g_end)
-                    h = max(min(h, t_next - t), 1e-9)
-                    continue
-                if status == _ST_UNDERFLOW:
-                    raise diverged(
-                        f"step size underflow at t = {t:.6g} s (h = {h:.3g} s): the system "
-                        "is too stiff; reduce the wall stiffness or the gains"
-                    )
-                check_state(t_bad, ws[0] if t_bad != t else y)
-                raise diverged(f"integration failed at t = {t_bad:.6g} s")  # pragma: no cover
-            info["steps"] = int(ctr[0])
-            info["rejected_steps"] = int(ctr[1])
-            info["velocity_reversals"] = int(ctr[2])
-            t = t_next
-            kern["_k_sample_info"](P, y, sinfo)
+            finish_interval_compiled(t_next, None)
             continue
         f0 = plant.rhs(t, y)
         retrying_kink = False
@@ -625,6 +692,33 @@ def simulate(
     if in_contact and events == [] and plant.wall is not None:
         info["initial_contact"] = True
     return _result(rec, plant, wall, float(control_rate), events, info, "ok")
+
+_BLOCK_ROWS = 4096  # control samples per `_k_samples` call at most (its output arrays)
+
+
+def _compiled_loop_arrays(
+    sensor_noise: Signal | None, t0: float, Ts: float, n_samples: int, t_end: float, n: int
+) -> tuple[FloatArray, tuple[FloatArray, ...]]:
+    """w0 at every sample time (as the Python loop evaluates it) and the record blocks."""
+    if sensor_noise is None:
+        noise = np.zeros((1, n))
+    else:
+        noise = np.zeros((n_samples + 1, n))
+        for k in range(n_samples + 1):
+            t_k = t0 + k * Ts
+            if k == n_samples and t_end - t_k < 1e-12:
+                t_k = t_end
+            noise[k] = as_vector("sensor_noise(t)", sensor_noise(t_k), n)
+    rows = min(n_samples + 1, _BLOCK_ROWS)
+    out = (
+        np.zeros(rows),
+        np.zeros((rows, 3 * n)),
+        np.zeros((rows, n)),
+        np.zeros((rows, 5)),
+        np.zeros((rows, 4 * n + 1)),
+    )
+    return noise, out
+
 
 def _replace_gap(e: ContactEvent, gap: float) -> ContactEvent:
     return ContactEvent(

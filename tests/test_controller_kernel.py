@@ -198,3 +198,35 @@ def test_diverging_run_writes_the_state_back():
     assert res.info["controller"] == "compiled"
     last = res.telemetry["s"][-1]
     np.testing.assert_array_equal(setup.controller.telemetry()["s"], last)
+
+
+def _arrays(res):
+    out = [res.t, res.q, res.v, res.friction_state, res.tau, res.contact_force, res.gap,
+           res.tip_position]
+    return out + [res.telemetry[k] for k in sorted(res.telemetry)]
+
+
+def test_compiled_sample_loop_pauses_do_not_change_the_run(monkeypatch):
+    """The compiled sample loop returns to Python at full record blocks, at wall-clock slices
+    and at every contact event; none of these may change a bit of the trajectory."""
+    import pegasus.simulator as sim
+
+    changes = {"wall.stiffness_N_m": 3e4, "disturbances.w0_std_rad": 1e-4}  # 3 onsets
+    ref, _ = _closed_loop(True, duration=0.6, **changes)
+    assert len(ref.events) >= 4
+    monkeypatch.setattr(sim, "_BLOCK_ROWS", 7)
+    small, _ = _closed_loop(True, duration=0.6, **changes)
+    monkeypatch.undo()
+    setup = build(paper_scenario().replace(**changes))
+    sliced = simulate(
+        setup.robot, q0=setup.q0, v0=setup.v0, duration=0.6, wall=setup.wall,
+        friction=setup.friction, controller=setup.controller, control_rate=1000.0,
+        torque_disturbance=setup.torque_disturbance, sensor_noise=setup.sensor_noise,
+        options=IntegratorOptions(method="compiled", max_wall_time=1e3),
+    )
+    for other in (small, sliced):
+        assert [e.time for e in other.events] == [e.time for e in ref.events]
+        for a, b in zip(_arrays(other), _arrays(ref), strict=True):
+            np.testing.assert_array_equal(a, b)
+        assert other.info["steps"] == ref.info["steps"]
+        assert other.info["control_samples"] == ref.info["control_samples"] == 601

@@ -47,6 +47,7 @@ class _ControllerKernel:
         self.cs = np.zeros(7 * n)
         self.u = np.zeros(n)
         self.tele = np.zeros(4 * n + 1)
+        self.qm = np.zeros(n)  # measured q, scratch of the compiled sample loop
 
     @staticmethod
     def supported(ctrl: Any) -> bool:

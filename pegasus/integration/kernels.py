@@ -29,6 +29,9 @@ from pegasus.integration.tableau import _B, _C, _DP_A, _E
 
 _ST_DONE, _ST_CROSS, _ST_UNDERFLOW, _ST_NONFINITE, _ST_SPEED, _ST_BUDGET = 0, 1, 2, 3, 4, 5
 _ST_SLICE = 6  # max_steps accepted/rejected steps done: return so Python can check the clock
+# `_k_samples` only: every sample done / non-finite torque at sample k / paused at a sample
+# boundary (max_steps done or the output arrays full) so Python can check the clock
+_ST_ALL_SAMPLES, _ST_TORQUE, _ST_PAUSE = 7, 8, 9
 
 
 def _mm_into(A: Any, B: Any, out: Any) -> None:
@@ -760,6 +763,71 @@ def _k_advance(P: Any, t: float, y: Any, f0: Any, h: float, h_max: float, t_next
     return _ST_DONE, t, h, 0.0, h, max_gap, t
 
 
+def _k_samples(P: Any, Pc: Any, C: Any, cs: Any, y: Any, f0: Any, sinfo: Any, tau: Any,
+               tele: Any, qm: Any, t0: float, Ts: float, k: int, n_samples: int, t_end: float,
+               h: float, h_max: float, rtol: float, atol: float, max_speed: float,
+               in_contact: bool, max_gap: float, ctr: Any, max_evals: int, ws: Any,
+               max_steps: int, noise: Any, has_noise: bool, out_t: Any, out_y: Any,
+               out_tau: Any, out_info: Any, out_tele: Any) -> Any:
+    """Control samples k, k+1, ... of the closed loop with the compiled law, in one call.
+
+    Per sample the same sequence as the Python loop of `simulate`: measure (q + w0 from
+    ``noise[k]``), the law (`_k_smc`) into ``tau``, a record row (t, y, tau, sample info,
+    telemetry) into the ``out_*`` arrays, the right-hand side at the sample into f0, the
+    interval (`_k_advance`), the sample information at its end. It returns to Python, which
+    does the rest, when an interval needs it (a wall crossing to locate, a step-count slice,
+    a failure: the status of `_k_advance` with k the interval's sample), when the torque is
+    not finite (_ST_TORQUE, not recorded), after ``max_steps`` steps at a sample boundary or
+    with the output arrays full (_ST_PAUSE, resume at k), or at the end (_ST_ALL_SAMPLES).
+
+    Returns (status, k, t, h, g_end, h_step, max_gap, t_bad, rows written).
+    """
+    n = y.shape[0] // 3
+    rows = 0
+    cap = out_t.shape[0]
+    steps0 = ctr[0]
+    t = t0
+    while k <= n_samples:
+        if rows >= cap or (max_steps >= 0 and ctr[0] - steps0 >= max_steps):
+            return _ST_PAUSE, k, t, h, 0.0, h, max_gap, t, rows
+        t = t0 + k * Ts
+        if k == n_samples and t_end - t < 1e-12:
+            t = t_end
+        for i in range(n):
+            qm[i] = y[i] + noise[k, i] if has_noise else y[i]
+        _k_smc(Pc, C, cs, qm, y[n : 2 * n], y[2 * n : 3 * n], tau, tele)
+        for i in range(n):
+            if not math.isfinite(tau[i]):
+                return _ST_TORQUE, k, t, h, 0.0, h, max_gap, t, rows
+        out_t[rows] = t
+        for m in range(3 * n):
+            out_y[rows, m] = y[m]
+        for i in range(n):
+            out_tau[rows, i] = tau[i]
+        for m in range(5):
+            out_info[rows, m] = sinfo[m]
+        for m in range(tele.shape[0]):
+            out_tele[rows, m] = tele[m]
+        rows += 1
+        t_next = min(t0 + (k + 1) * Ts, t_end)
+        if t_next <= t + 1e-15:
+            return _ST_ALL_SAMPLES, k, t, h, 0.0, h, max_gap, t, rows
+        _k_rhs(P, t, y, tau, f0)
+        ctr[3] += 1
+        status, t, h, g_end, h_c, mg, t_bad = _k_advance(
+            P, t, y, f0, h, h_max, t_next, tau, rtol, atol, max_speed, in_contact, max_gap,
+            ctr, max_evals, ws, max_steps,
+        )
+        if not in_contact:
+            max_gap = mg
+        if status != _ST_DONE:
+            return status, k, t, h, g_end, h_c, max_gap, t_bad, rows
+        t = t_next
+        _k_sample_info(P, y, sinfo)
+        k += 1
+    return _ST_ALL_SAMPLES, k, t, h, 0.0, h, max_gap, t, rows
+
+
 def _k_check(y: Any, n: int, max_speed: float, ctr: Any, max_evals: int) -> int:
     for m in range(y.shape[0]):
         if not math.isfinite(y[m]):
@@ -776,7 +844,7 @@ _KERNEL_NAMES = (
     "_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_rot", "_k_fk", "_k_tip",
     "_k_tip_jacobian", "_k_contact_u", "_k_bodies", "_k_aba", "_k_nle", "_k_crba", "_k_sign",
     "_k_smc", "_k_rhs", "_k_sample_info",
-    "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_check",
+    "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_samples", "_k_check",
 )
 _KERNELS: dict[str, Any] = {}
 _INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_rot", "_k_tip")

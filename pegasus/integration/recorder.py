@@ -55,6 +55,27 @@ class _Recorder:
             r["tip"].append(sample_info[2:5].copy())
         r["sample"].append(sample)
 
+    def add_rows(
+        self, t: FloatArray, Y: FloatArray, tau: FloatArray, sample_info: FloatArray
+    ) -> None:
+        """Control-sample rows in bulk (compiled loop).
+
+        Times (K,), states (K, 3n), torques (K, n), [gap, force, tip] (K, 5).
+        """
+        r = self.rows
+        r["t"].extend(t.tolist())
+        r["q"].extend(Y.copy())
+        r["tau"].extend(tau.copy())
+        r["gap"].extend(sample_info[:, 0].tolist())
+        r["F"].extend(sample_info[:, 1].tolist())
+        r["tip"].extend(sample_info[:, 2:5].copy())
+        r["sample"].extend([True] * len(t))
+
+    def add_telemetry_rows(self, t: FloatArray, rows: FloatArray) -> None:
+        """`add_telemetry_row` in bulk: times (K,), rows (K, 4 n + 1)."""
+        self.tele.setdefault("t", []).extend(t.tolist())
+        self.tele_rows.extend(rows.copy())
+
     def add_telemetry(self, t: float, values: dict[str, FloatArray]) -> None:
         if not values:
             return
