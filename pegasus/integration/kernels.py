@@ -72,6 +72,22 @@ def _dot(a: Any, b: Any) -> float:
     return acc
 
 
+def _k_add_congruence(X: Any, A: Any, T1: Any, T2: Any, out: Any) -> None:
+    """Set out += X A X^T (T1, T2: 6x6 scratch): a child's inertia in its parent's frame."""
+    _mm_into(X, A, T1)
+    _mm_into(T1, X.T, T2)
+    for a in range(out.shape[0]):
+        for c in range(out.shape[1]):
+            out[a, c] += T2[a, c]
+
+
+def _k_base_acceleration(mf: Any, a0: Any) -> None:
+    """Spatial acceleration of the base, [-g; 0]: gravity as a fictitious acceleration."""
+    for c in range(3):
+        a0[c] = -mf[c]
+        a0[3 + c] = 0.0
+
+
 def _k_rot(ax: Any, q: float, out: Any) -> None:
     c, s = math.cos(q), math.sin(q)
     x, y_, z = ax[0], ax[1], ax[2]
@@ -276,7 +292,7 @@ def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
     IA, Xf = W66[0], W66[1]
     D, uu = P[13][5], P[13][6]
     v, pa, ai, a0 = tv[4], tv[6], tv[7], tv[8]
-    Ia, T1 = tm[1], tm[2]
+    Ia, T1, T2 = tm[1], tm[2], tm[0]
     n = ji.shape[0]
     _k_bodies(P, vu)
     for i in range(n):
@@ -299,17 +315,11 @@ def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
             r = ui / Di
             for a in range(6):
                 pa[a] = pA[i, a] + pa[a] + Ui[a] * r
-            _mm_into(Xf[i], Ia, T1)
-            _mm_into(T1, Xf[i].T, Ia)
-            for a in range(6):
-                for c in range(6):
-                    IA[par, a, c] += Ia[a, c]
+            _k_add_congruence(Xf[i], Ia, T1, T2, IA[par])
             _mv_into(Xf[i], pa, v)
             for a in range(6):
                 pA[par, a] += v[a]
-    for c in range(3):
-        a0[c] = -mf[c]
-        a0[3 + c] = 0.0
+    _k_base_acceleration(mf, a0)
     for i in range(n):
         par = ji[i, 0]
         ap = a0 if par < 0 else acc[par]
@@ -334,9 +344,7 @@ def _k_nle(P: Any, out: Any) -> None:
     Xf = W66[1]
     a0, h6 = tv[8], tv[5]
     n = ji.shape[0]
-    for c in range(3):
-        a0[c] = -mf[c]
-        a0[3 + c] = 0.0
+    _k_base_acceleration(mf, a0)
     for i in range(n):
         par = ji[i, 0]
         ap = a0 if par < 0 else acc[par]
@@ -384,11 +392,7 @@ def _k_crba(P: Any, M: Any) -> None:
             M[j, i] = M[i, j]
         par = ji[i, 0]
         if par >= 0:
-            _mm_into(Xf[i], Ic[i], T1)
-            _mm_into(T1, Xf[i].T, T2)
-            for a in range(6):
-                for c in range(6):
-                    Ic[par, a, c] += T2[a, c]
+            _k_add_congruence(Xf[i], Ic[i], T1, T2, Ic[par])
 
 
 def _k_sign(x: float) -> float:
@@ -841,13 +845,15 @@ def _k_check(y: Any, n: int, max_speed: float, ctr: Any, max_evals: int) -> int:
 
 
 _KERNEL_NAMES = (
-    "_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_rot", "_k_fk", "_k_tip",
+    "_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_add_congruence", "_k_base_acceleration",
+    "_k_rot", "_k_fk", "_k_tip",
     "_k_tip_jacobian", "_k_contact_u", "_k_bodies", "_k_aba", "_k_nle", "_k_crba", "_k_sign",
     "_k_smc", "_k_rhs", "_k_sample_info",
     "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_samples", "_k_check",
 )
 _KERNELS: dict[str, Any] = {}
-_INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_rot", "_k_tip")
+_INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_add_congruence",
+           "_k_base_acceleration", "_k_rot", "_k_tip")
 
 
 def numba_available() -> bool:
