@@ -257,3 +257,30 @@ def test_every_shipped_spec_validates():
         pts = spec.expand()
         assert pts, path
         build(spec.scenario.replace(**pts[-1].params))
+
+
+def _worker_run_info(_: int) -> tuple[str, str]:
+    from pegasus.scenario import paper_scenario, run_scenario
+
+    info = run_scenario(paper_scenario(), duration=0.05).result.info
+    return info["method"], info.get("controller", "")
+
+
+def test_local_workers_fork_from_the_warmed_server():
+    """Local workers start from the fork server preloaded with pegasus.study._warm_worker
+    (spawn only where there is no fork server), and run the compiled path there."""
+    import multiprocessing
+
+    from pegasus.integration.kernels import numba_available
+    from pegasus.study.sweep import make_executor
+
+    handle = make_executor(2)
+    try:
+        ex = handle.executor
+        if "forkserver" in multiprocessing.get_all_start_methods():
+            assert ex._mp_context.get_start_method() == "forkserver"
+        method, controller = ex.submit(_worker_run_info, 0).result(timeout=120)
+    finally:
+        handle.close()
+    if numba_available():
+        assert (method, controller) == ("compiled", "compiled")
