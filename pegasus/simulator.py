@@ -369,11 +369,25 @@ def simulate(
     noise = np.zeros((1, n))  # w0 at every sample, and the record blocks, for `_k_samples`
     out: tuple[FloatArray, ...] | None = None
 
+    def finish_info() -> None:
+        """Final run statistics (the compiled path counts its steps in ctr)."""
+        if kern is not None:
+            info["steps"] = int(ctr[0])
+            info["rejected_steps"] = int(ctr[1])
+            info["velocity_reversals"] = int(ctr[2])
+        info["wall_time_s"] = time.perf_counter() - wall_start
+        info["rhs_evaluations"] = plant.evaluations + int(ctr[3])
+
+    def bad_torque(tau_bad: FloatArray) -> SimulationDiverged:
+        return diverged(
+            f"controller returned a non-finite torque {tau_bad.tolist()} at t = {t:.6g} s; "
+            "check its gains and inputs"
+        )
+
     def diverged(msg: str) -> SimulationDiverged:
         if ck is not None:
             ck.store()
-        info["wall_time_s"] = time.perf_counter() - wall_start
-        info["rhs_evaluations"] = plant.evaluations + int(ctr[3])
+        finish_info()
         info["diverged_at_s"] = t
         _close_release()
         res = _result(rec, plant, wall, float(control_rate), events, info, "diverged")
@@ -527,9 +541,6 @@ def simulate(
                 )
             check_state(t_bad, ws[0] if t_bad != t else y)
             raise diverged(f"integration failed at t = {t_bad:.6g} s")  # pragma: no cover
-        info["steps"] = int(ctr[0])
-        info["rejected_steps"] = int(ctr[1])
-        info["velocity_reversals"] = int(ctr[2])
         t = t_next
         kern["_k_sample_info"](P, y, sinfo)
 
@@ -553,18 +564,12 @@ def simulate(
             rec.add_rows(*(a[:rows] for a in out[:4]))
             rec.add_telemetry_rows(out[0][:rows], out[4][:rows])
             info["control_samples"] += rows
-            info["steps"] = int(ctr[0])
-            info["rejected_steps"] = int(ctr[1])
-            info["velocity_reversals"] = int(ctr[2])
             tau = ck.u.copy()
             plant.tau = tau
             if status == _ST_ALL_SAMPLES:
                 return n_samples
             if status == _ST_TORQUE:
-                raise diverged(
-                    f"controller returned a non-finite torque {ck.u.tolist()} at t = {t:.6g} "
-                    "s; check its gains and inputs"
-                )
+                raise bad_torque(ck.u)
             if status == _ST_PAUSE:
                 check_state(t, y)
                 continue
@@ -579,9 +584,7 @@ def simulate(
         if k >= 1 and ck is not None:
             k = samples_compiled(k)
             continue
-        t_k = t0 + k * Ts
-        if k == n_samples and t_end - t_k < 1e-12:
-            t_k = t_end
+        t_k = _sample_time(k, t0, Ts, n_samples, t_end)
         # ---- control sample: measure, compute, hold
         t = t_k
         q, v, z = y[:n], y[n : 2 * n], y[2 * n :]
@@ -608,10 +611,7 @@ def simulate(
                     f"controller returned torque of shape {tau_new.shape}; expected ({n},)"
                 )
         if not math.isfinite(float(tau_new.sum())) and not np.all(np.isfinite(tau_new)):
-            raise diverged(
-                f"controller returned a non-finite torque {tau_new.tolist()} at t = {t:.6g} s; "
-                "check its gains and inputs"
-            )
+            raise bad_torque(tau_new)
         tau = tau_new.copy()
         plant.tau = tau
         info["control_samples"] += 1
@@ -687,11 +687,18 @@ def simulate(
     _close_release()
     if ck is not None:
         ck.store()
-    info["wall_time_s"] = time.perf_counter() - wall_start
-    info["rhs_evaluations"] = plant.evaluations + int(ctr[3])
+    finish_info()
     if in_contact and events == [] and plant.wall is not None:
         info["initial_contact"] = True
     return _result(rec, plant, wall, float(control_rate), events, info, "ok")
+
+def _sample_time(k: int, t0: float, Ts: float, n_samples: int, t_end: float) -> float:
+    """Time of control sample k [s]; the last one snaps to t_end (as `_k_samples` does)."""
+    t_k = t0 + k * Ts
+    if k == n_samples and t_end - t_k < 1e-12:
+        t_k = t_end
+    return t_k
+
 
 _BLOCK_ROWS = 4096  # control samples per `_k_samples` call at most (its output arrays)
 
@@ -705,9 +712,7 @@ def _compiled_loop_arrays(
     else:
         noise = np.zeros((n_samples + 1, n))
         for k in range(n_samples + 1):
-            t_k = t0 + k * Ts
-            if k == n_samples and t_end - t_k < 1e-12:
-                t_k = t_end
+            t_k = _sample_time(k, t0, Ts, n_samples, t_end)
             noise[k] = as_vector("sensor_noise(t)", sensor_noise(t_k), n)
     rows = min(n_samples + 1, _BLOCK_ROWS)
     out = (

@@ -32,6 +32,15 @@ FloatArray = NDArray[np.float64]
 TELEMETRY_KEYS = ("s", "u_inf", "x3_hat", "x4_hat", "contact_force_model")
 
 
+def split_telemetry(rows: FloatArray, n: int) -> dict[str, FloatArray]:
+    """Telemetry rows (..., 4 n + 1) of the compiled law, named as the Python controller names them.
+
+    s, u_inf, x3_hat, x4_hat (n each) and contact_force_model (1).
+    """
+    return {key: rows[..., j * n : min((j + 1) * n, 4 * n + 1)].copy()
+            for j, key in enumerate(TELEMETRY_KEYS)}
+
+
 class _ControllerKernel:
     """A SlidingModeController packed for `_k_smc`, or `pack` returns None."""
 
@@ -141,14 +150,7 @@ class _ControllerKernel:
 
     def telemetry(self) -> dict[str, FloatArray]:
         """The last sample's telemetry, as `SlidingModeController.telemetry` gives it."""
-        n, t = self.n, self.tele
-        return {
-            "s": t[0:n].copy(),
-            "u_inf": t[n : 2 * n].copy(),
-            "x3_hat": t[2 * n : 3 * n].copy(),
-            "x4_hat": t[3 * n : 4 * n].copy(),
-            "contact_force_model": t[4 * n : 4 * n + 1].copy(),
-        }
+        return split_telemetry(self.tele, self.n)
 
     def store(self) -> None:
         """Write cs and the last telemetry back into the controller object."""

@@ -85,17 +85,15 @@ class _Recorder:
 
     def add_telemetry_row(self, t: float, row: FloatArray) -> None:
         """Telemetry of the compiled controller: [s, u_inf, x3_hat, x4_hat, F] (4 n + 1,)."""
-        self.tele.setdefault("t", []).append(t)
-        self.tele_rows.append(row.copy())
+        self.add_telemetry_rows(np.array([t]), row[None, :])
 
     def _split_telemetry_rows(self, n: int) -> None:
         if not self.tele_rows:
             return
-        from pegasus.integration.controller_params import TELEMETRY_KEYS
+        from pegasus.integration.controller_params import split_telemetry
 
-        rows = np.array(self.tele_rows, dtype=float)
-        for j, key in enumerate(TELEMETRY_KEYS):
-            self.tele[key] = list(rows[:, j * n : (j + 1) * n])
+        for key, col in split_telemetry(np.array(self.tele_rows, dtype=float), n).items():
+            self.tele[key] = list(col)
         self.tele_rows = []
 
     def columns(self, n: int) -> dict[str, Any]:
