@@ -525,13 +525,7 @@ def _k_smc(Pc: Any, C: Any, cs: Any, q: Any, v: Any, z: Any, u: Any, tele: Any) 
                 Mt[a, c] = Mu[a, c]
     else:
         _mtv_into(Tm[0], hu, hp)
-        # M = (T^T Mu) T
-        for a in range(n):
-            for c in range(n):
-                acc = 0.0
-                for r in range(n):
-                    acc += Tm[0][r, a] * Mu[r, c]
-                TM[a, c] = acc
+        _mm_into(Tm[0].T, Mu, TM)  # M = (T^T Mu) T
         _mm_into(TM, Tm[0], Mt)
     for i in range(n):
         acc = 0.0
