@@ -137,6 +137,13 @@ class IntegratorOptions:
             the same equations in the same order (torques agree with the Python object to
             ~1e-15 relative, tested) and writes its state back into the object at the end of
             the run. False keeps the Python object in the loop.
+        generated_dynamics: with the "compiled" method, evaluate the robot's kinematics,
+            wall contact and articulated-body algorithm with code generated for its chain
+            (`pegasus.integration.codegen`: model constants folded, ~40x faster than the
+            generic kernels on the Pegasus arm; agrees with Pinocchio to ~1e-12, tested).
+            The first run of a robot compiles it (~1 s for the Pegasus arm), later runs and
+            processes load it from the cache directory. False uses the generic recursive
+            kernels.
     """
 
     rtol: float = 1e-8
@@ -148,6 +155,7 @@ class IntegratorOptions:
     max_wall_time: float | None = None
     method: str = "auto"
     compiled_controller: bool = True
+    generated_dynamics: bool = True
 
     def __post_init__(self) -> None:
         if self.method not in _METHODS:
@@ -315,7 +323,8 @@ def simulate(
     kern: dict[str, Any] | None = None
     P: tuple[Any, ...] | None = None
     if method in ("auto", "compiled"):
-        P = _kernel_params(plant) if (method == "compiled" or numba_available()) else None
+        P = (_kernel_params(plant, generated=opts.generated_dynamics)
+             if (method == "compiled" or numba_available()) else None)
         if P is None and method == "compiled":
             raise ParameterError(
                 "method='compiled' needs numba (pip install numba), a chain of revolute or "

@@ -132,7 +132,11 @@ def test_general_wall_behind_the_base():
 
 
 def _long_period_run(method: str, budget: float) -> float:
-    """One 400 s control period (rate 0.0025 Hz) with Dahl friction; returns elapsed [s]."""
+    """One 4000 s control period (rate 0.00025 Hz) with Dahl friction; returns elapsed [s].
+
+    Long enough that no path finishes it inside the budget (the compiled path with the
+    generated chain dynamics needs ~1.5 s for it).
+    """
     robot = pegasus.load_pegasus()
     friction = pegasus.DahlFriction.uniform(3, sigma0=0.05, sigma1=10.0, coulomb=0.1)
     # warm up (numba loads its cached kernels on the first call, which counts as wall time)
@@ -148,8 +152,8 @@ def _long_period_run(method: str, budget: float) -> float:
         pegasus.simulate(
             robot,
             q0=[0.0, 1.2, 1.2],
-            duration=400.0,
-            control_rate=0.0025,
+            duration=4000.0,
+            control_rate=0.00025,
             friction=friction,
             options=pegasus.IntegratorOptions(max_wall_time=budget, method=method),
         )

@@ -6,20 +6,25 @@ of n joints:
 * ji (n, 2) int: parent joint index (-1 for the base) and kind (0 revolute, 1 prismatic);
 * jA (n, 3): joint axes; jR (n, 3, 3), jP (n, 3): joint placements in the parent [m];
 * inert (n, 6, 6): spatial inertias of the bodies (Pinocchio's [f; n] convention);
-* mi (7,) int: tip joint, has wall, 0, has friction, has w1, has w2, identity coordinates;
+* mi (7,) int: tip joint, has wall, generated chain dynamics, has friction, has w1, has w2,
+  identity coordinates;
 * fp (3,): tip frame origin in its joint [m]; anc (n,) bool: joints supporting the tip;
 * mf (11,): gravity [m/s^2], wall normal, wall point [m], stiffness k [N/m], damping c [N s/m];
 * Tm (3, n, n): T, T^-1, T^-T of the coordinate map q_urdf = T q;
 * frc (3, n): sigma0 [N m s/rad], sigma1 [N m/rad], sigma1 / Fc of the Dahl model (eqs 4-5);
 * w1, w2 (4, n): amplitude, omega, phase, offset of `Sinusoid` disturbances (zeros if none);
-* P[13:23], scratch arrays the kernels overwrite (so that a right-hand side allocates
+* P[13:24], scratch arrays the kernels overwrite (so that a right-hand side allocates
   nothing): vectors (9, n), placements (2, n, 3, 3) and (2, n, 3), spatial vectors (7, n, 6),
   small vectors (9, 6), small matrices (3, 6, 6), the tip Jacobian (3, n), spatial matrices
-  (2, n, 6, 6), the sample information (5,) and a stage state (3 n,). One P per simulation:
-  two threads must not share one.
+  (2, n, 6, 6), the sample information (5,), a stage state (3 n,) and small 3x3 matrices
+  (6, 3, 3). One P per simulation:
+  two threads must not share one;
+* P[24:27]: the chain function (`pegasus.integration.codegen`, or a stand-in that does
+  nothing), its wall parameters [normal, point, k, c, has wall, dynamics flag] (10,) and a
+  scratch sample information (5,).
 
-Returns None when the model or the inputs are outside what the kernels implement (then the
-"auto" method falls back to "fast").
+Returns None when numba is missing or the model or the inputs are outside what the kernels
+implement (then the "auto" method falls back to "fast").
 """
 
 from __future__ import annotations
@@ -33,8 +38,13 @@ from pegasus.integration.plant import _Plant, _sinusoid_params
 _SIMPLE_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
-def _kernel_params(plant: _Plant) -> tuple[Any, ...] | None:
-    """The arrays the compiled kernels read, or None if the model or inputs are unsupported."""
+def _kernel_params(plant: _Plant, generated: bool = False) -> tuple[Any, ...] | None:
+    """The arrays the compiled kernels read, or None if the model or inputs are unsupported.
+
+    generated: use the chain's generated dynamics (`pegasus.integration.codegen`) in the
+    right-hand side and the sample information instead of the generic recursive kernels
+    (needs numba; compiles on first use of a robot, cached on disk).
+    """
     model, n = plant.model, plant.n
     ji = np.zeros((n, 2), dtype=np.int64)
     jA = np.zeros((n, 3))
@@ -83,7 +93,7 @@ def _kernel_params(plant: _Plant) -> tuple[Any, ...] | None:
         [
             fj,
             plant.wall is not None,
-            0,
+            generated,
             plant.friction is not None,
             plant.w1 is not None,
             plant.w2 is not None,
@@ -107,6 +117,16 @@ def _kernel_params(plant: _Plant) -> tuple[Any, ...] | None:
         np.zeros((2, n, 6, 6)),
         np.zeros(5),
         np.zeros(3 * n),
+        np.zeros((6, 3, 3)),
     )
-    return (ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP, *workspace)
+    from pegasus.integration import codegen, kernels
+
+    if not kernels.numba_available():
+        return None
+    P = (ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP, *workspace)
+    wall = np.zeros(10)
+    wall[0:8] = mf[3:11]
+    wall[8] = plant.wall is not None
+    chain = codegen.chain_dynamics(P) if generated else kernels._compiled()["_no_chain"]
+    return (*P, chain, wall, np.zeros(5))
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import warnings
 from typing import Any
 
 from pegasus.integration.tableau import _B, _C, _DP_A, _E
@@ -72,13 +73,80 @@ def _dot(a: Any, b: Any) -> float:
     return acc
 
 
-def _k_add_congruence(X: Any, A: Any, T1: Any, T2: Any, out: Any) -> None:
-    """Set out += X A X^T (T1, T2: 6x6 scratch): a child's inertia in its parent's frame."""
-    _mm_into(X, A, T1)
-    _mm_into(T1, X.T, T2)
-    for a in range(out.shape[0]):
-        for c in range(out.shape[1]):
-            out[a, c] += T2[a, c]
+def _k_force_act(R: Any, p: Any, f: Any, out: Any) -> None:
+    """Out = X f for the force action X = [[R, 0], [skew(p) R, R]] of a placement (R, p).
+
+    f = [linear; angular] (6,), from the child's frame into the parent's (Pinocchio's
+    ``liMi.act(force)``): out_l = R f_l, out_a = R f_a + p x (R f_l). Out must not alias f.
+    """
+    for r in range(3):
+        out[r] = R[r, 0] * f[0] + R[r, 1] * f[1] + R[r, 2] * f[2]
+        out[3 + r] = R[r, 0] * f[3] + R[r, 1] * f[4] + R[r, 2] * f[5]
+    out[3] += p[1] * out[2] - p[2] * out[1]
+    out[4] += p[2] * out[0] - p[0] * out[2]
+    out[5] += p[0] * out[1] - p[1] * out[0]
+
+
+def _k_motion_inv(R: Any, p: Any, m: Any, out: Any) -> None:
+    """Out = X^T m, the inverse motion action of (R, p): parent's motion into the child's.
+
+    m = [linear; angular] (6,): out_l = R^T (m_l - p x m_a), out_a = R^T m_a (Pinocchio's
+    ``liMi.actInv(motion)``). Out must not alias m.
+    """
+    d0 = m[0] - (p[1] * m[5] - p[2] * m[4])
+    d1 = m[1] - (p[2] * m[3] - p[0] * m[5])
+    d2 = m[2] - (p[0] * m[4] - p[1] * m[3])
+    for c in range(3):
+        out[c] = R[0, c] * d0 + R[1, c] * d1 + R[2, c] * d2
+        out[3 + c] = R[0, c] * m[3] + R[1, c] * m[4] + R[2, c] * m[5]
+
+
+def _k_rot_block(R: Any, A: Any, r0: int, c0: int, W: Any, out: Any) -> None:
+    """Out (3, 3) = R A[r0:r0+3, c0:c0+3] R^T (W (3, 3): scratch)."""
+    for r in range(3):
+        for c in range(3):
+            W[r, c] = R[r, 0] * A[r0, c0 + c] + R[r, 1] * A[r0 + 1, c0 + c] \
+                + R[r, 2] * A[r0 + 2, c0 + c]
+    for r in range(3):
+        for c in range(3):
+            out[r, c] = W[r, 0] * R[c, 0] + W[r, 1] * R[c, 1] + W[r, 2] * R[c, 2]
+
+
+def _k_add_congruence(R: Any, p: Any, A: Any, W: Any, out: Any) -> None:
+    """Set out += X A X^T: a child's (articulated) inertia A (6, 6) in its parent's frame.
+
+    X = [[R, 0], [P R, R]] is the force action of the child's placement (R, p), P = skew(p),
+    and A = [[A, B], [B^T, D]] is symmetric. With A' = R A R^T, B' = R B R^T, D' = R D R^T:
+    X A X^T = [[A', B' - A' P], [B'^T + P A', D' + P B' - B'^T P - P A' P]], which costs a
+    third of the two dense 6x6 products. W (6, 3, 3): scratch.
+    """
+    Ap, Bp, Dp, AP, PB = W[1], W[2], W[3], W[4], W[5]
+    _k_rot_block(R, A, 0, 0, W[0], Ap)
+    _k_rot_block(R, A, 0, 3, W[0], Bp)
+    _k_rot_block(R, A, 3, 3, W[0], Dp)
+    p0, p1, p2 = p[0], p[1], p[2]
+    for r in range(3):
+        AP[r, 0] = Ap[r, 1] * p2 - Ap[r, 2] * p1
+        AP[r, 1] = Ap[r, 2] * p0 - Ap[r, 0] * p2
+        AP[r, 2] = Ap[r, 0] * p1 - Ap[r, 1] * p0
+    for c in range(3):
+        PB[0, c] = p1 * Bp[2, c] - p2 * Bp[1, c]
+        PB[1, c] = p2 * Bp[0, c] - p0 * Bp[2, c]
+        PB[2, c] = p0 * Bp[1, c] - p1 * Bp[0, c]
+    for r in range(3):
+        for c in range(3):
+            out[r, c] += Ap[r, c]
+            tr = Bp[r, c] - AP[r, c]
+            out[r, 3 + c] += tr
+            out[3 + c, r] += tr
+    for c in range(3):
+        # P (A' P), column c
+        pap0 = p1 * AP[2, c] - p2 * AP[1, c]
+        pap1 = p2 * AP[0, c] - p0 * AP[2, c]
+        pap2 = p0 * AP[1, c] - p1 * AP[0, c]
+        out[3, 3 + c] += Dp[0, c] + PB[0, c] + PB[c, 0] - pap0
+        out[4, 3 + c] += Dp[1, c] + PB[1, c] + PB[c, 1] - pap1
+        out[5, 3 + c] += Dp[2, c] + PB[2, c] + PB[c, 2] - pap2
 
 
 def _k_base_acceleration(mf: Any, a0: Any) -> None:
@@ -214,20 +282,17 @@ def _k_contact_u(P: Any, qu: Any, vu: Any, tau_cu: Any) -> Any:
 def _k_bodies(P: Any, vu: Any) -> None:
     """First pass of the recursive algorithms (kinematics done), into the workspace of P.
 
-    Joint motion subspaces S_i, force transforms Xf_i of liM_i, body velocities v_i [m/s,
+    Joint motion subspaces S_i, body velocities v_i [m/s,
     rad/s], velocity-product accelerations c_i = v_i x S_i vu_i and bias forces
     p_i = v_i x* (I_i v_i), each in body i's frame (Pinocchio's conventions).
     """
     ji, jA, inert = P[0], P[1], P[6]
     liR, lip = P[14][0], P[15][0]
-    W6, W66, tv = P[16], P[20], P[17]
+    W6, tv = P[16], P[17]
     vel, cb, pA, S = W6[0], W6[1], W6[2], W6[4]
-    Xf = W66[1]
     v, h = tv[4], tv[5]
     n = ji.shape[0]
     for i in range(n):
-        R = liR[i]
-        p = lip[i]
         ax = jA[i]
         for c in range(3):
             S[i, c] = 0.0
@@ -238,21 +303,9 @@ def _k_bodies(P: Any, vu: Any) -> None:
         else:
             for c in range(3):
                 S[i, c] = ax[c]
-        # force action of liM_i: [[R, 0], [skew(p) R, R]]
-        X = Xf[i]
-        for a in range(3):
-            for c in range(3):
-                X[a, c] = R[a, c]
-                X[3 + a, 3 + c] = R[a, c]
-                X[a, 3 + c] = 0.0
-        for c in range(3):
-            X[3, c] = p[1] * R[2, c] - p[2] * R[1, c]
-            X[4, c] = p[2] * R[0, c] - p[0] * R[2, c]
-            X[5, c] = p[0] * R[1, c] - p[1] * R[0, c]
         par = ji[i, 0]
         if par >= 0:
-            # motion inverse action: Xf^T applied to the parent's velocity
-            _mtv_into(X, vel[par], v)
+            _k_motion_inv(liR[i], lip[i], vel[par], v)
         else:
             for c in range(6):
                 v[c] = 0.0
@@ -287,12 +340,13 @@ def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
     Works in the workspace arrays of P (no allocation).
     """
     ji, inert, mf = P[0], P[6], P[4]
-    W6, W66, tv, tm = P[16], P[20], P[17], P[18]
+    W6, W66, tv, tm, W3 = P[16], P[20], P[17], P[18], P[23]
+    liR, lip = P[14][0], P[15][0]
     cb, pA, U, S, acc = W6[1], W6[2], W6[3], W6[4], W6[5]
-    IA, Xf = W66[0], W66[1]
+    IA = W66[0]
     D, uu = P[13][5], P[13][6]
     v, pa, ai, a0 = tv[4], tv[6], tv[7], tv[8]
-    Ia, T1, T2 = tm[1], tm[2], tm[0]
+    Ia = tm[1]
     n = ji.shape[0]
     _k_bodies(P, vu)
     for i in range(n):
@@ -315,15 +369,15 @@ def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
             r = ui / Di
             for a in range(6):
                 pa[a] = pA[i, a] + pa[a] + Ui[a] * r
-            _k_add_congruence(Xf[i], Ia, T1, T2, IA[par])
-            _mv_into(Xf[i], pa, v)
+            _k_add_congruence(liR[i], lip[i], Ia, W3, IA[par])
+            _k_force_act(liR[i], lip[i], pa, v)
             for a in range(6):
                 pA[par, a] += v[a]
     _k_base_acceleration(mf, a0)
     for i in range(n):
         par = ji[i, 0]
         ap = a0 if par < 0 else acc[par]
-        _mtv_into(Xf[i], ap, ai)
+        _k_motion_inv(liR[i], lip[i], ap, ai)
         for c in range(6):
             ai[c] += cb[i, c]
         qdd = (uu[i] - _dot(U[i], ai)) / D[i]
@@ -339,16 +393,16 @@ def _k_nle(P: Any, out: Any) -> None:
     `_k_fk` and `_k_bodies` done. Gravity enters as the base acceleration -g.
     """
     ji, inert, mf = P[0], P[6], P[4]
-    W6, W66, tv = P[16], P[20], P[17]
+    W6, tv = P[16], P[17]
+    liR, lip = P[14][0], P[15][0]
     cb, pA, S, acc, f = W6[1], W6[2], W6[4], W6[5], W6[6]
-    Xf = W66[1]
     a0, h6 = tv[8], tv[5]
     n = ji.shape[0]
     _k_base_acceleration(mf, a0)
     for i in range(n):
         par = ji[i, 0]
         ap = a0 if par < 0 else acc[par]
-        _mtv_into(Xf[i], ap, acc[i])
+        _k_motion_inv(liR[i], lip[i], ap, acc[i])
         for c in range(6):
             acc[i, c] += cb[i, c]
         _mv_into(inert[i], acc[i], f[i])
@@ -358,7 +412,7 @@ def _k_nle(P: Any, out: Any) -> None:
         out[i] = _dot(S[i], f[i])
         par = ji[i, 0]
         if par >= 0:
-            _mv_into(Xf[i], f[i], h6)
+            _k_force_act(liR[i], lip[i], f[i], h6)
             for c in range(6):
                 f[par, c] += h6[c]
 
@@ -366,14 +420,14 @@ def _k_nle(P: Any, out: Any) -> None:
 def _k_crba(P: Any, M: Any) -> None:
     """Joint-space inertia M(q) [kg m^2], URDF coordinates, full symmetric, into M (n, n).
 
-    Composite rigid-body algorithm; `_k_fk` and `_k_bodies` done (uses S and Xf).
+    Composite rigid-body algorithm; `_k_fk` and `_k_bodies` done (uses S).
     """
     ji, inert = P[0], P[6]
-    W6, W66, tv, tm = P[16], P[20], P[17], P[18]
+    W6, W66, tv, W3 = P[16], P[20], P[17], P[23]
+    liR, lip = P[14][0], P[15][0]
     S = W6[4]
-    Ic, Xf = W66[0], W66[1]
+    Ic = W66[0]
     F, G = tv[4], tv[5]
-    T1, T2 = tm[1], tm[2]
     n = ji.shape[0]
     for i in range(n):
         for a in range(6):
@@ -384,7 +438,7 @@ def _k_crba(P: Any, M: Any) -> None:
         M[i, i] = _dot(S[i], F)
         j = i
         while ji[j, 0] >= 0:
-            _mv_into(Xf[j], F, G)
+            _k_force_act(liR[j], lip[j], F, G)
             for c in range(6):
                 F[c] = G[c]
             j = ji[j, 0]
@@ -392,7 +446,7 @@ def _k_crba(P: Any, M: Any) -> None:
             M[j, i] = M[i, j]
         par = ji[i, 0]
         if par >= 0:
-            _k_add_congruence(Xf[i], Ic[i], T1, T2, Ic[par])
+            _k_add_congruence(liR[i], lip[i], Ic[i], W3, Ic[par])
 
 
 def _k_sign(x: float) -> float:
@@ -573,10 +627,16 @@ def _k_rhs(P: Any, t: float, y: Any, tau: Any, out: Any) -> None:
         _mv_into(Tm[0], y[0:n], qu)
         _mv_into(Tm[0], y[n : 2 * n], vu)
         _mv_into(Tm[2], tm, tauu)
-    _k_fk(P, qu)
-    if mi[1] != 0:
-        _k_contact_u(P, qu, vu, tauu)
-    _k_aba(P, qu, vu, tauu, au)
+    if mi[2] != 0:
+        # the chain's generated kinematics, contact and ABA (`pegasus.integration.codegen`)
+        wl = P[25]
+        wl[9] = 1.0
+        P[24](qu.ctypes, vu.ctypes, tauu.ctypes, wl.ctypes, au.ctypes, P[26].ctypes)
+    else:
+        _k_fk(P, qu)
+        if mi[1] != 0:
+            _k_contact_u(P, qu, vu, tauu)
+        _k_aba(P, qu, vu, tauu, au)
     for m in range(n):
         out[m] = y[n + m]
         out[2 * n + m] = dz[m]
@@ -600,6 +660,14 @@ def _k_sample_info(P: Any, y: Any, out: Any) -> None:
     else:
         _mv_into(Tm[0], y[0:n], qu)
         _mv_into(Tm[0], y[n : 2 * n], vu)
+    if mi[2] != 0:
+        wl = P[25]
+        wl[9] = 0.0
+        P[24](qu.ctypes, vu.ctypes, tc.ctypes, wl.ctypes, wv[4].ctypes, out.ctypes)
+        if mi[1] == 0:
+            out[0] = math.inf
+            out[1] = 0.0
+        return
     _k_fk(P, qu)
     for m in range(n):
         tc[m] = 0.0
@@ -839,15 +907,21 @@ def _k_check(y: Any, n: int, max_speed: float, ctr: Any, max_evals: int) -> int:
 
 
 _KERNEL_NAMES = (
-    "_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_add_congruence", "_k_base_acceleration",
+    "_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_force_act", "_k_motion_inv",
+    "_k_rot_block", "_k_add_congruence", "_k_base_acceleration",
     "_k_rot", "_k_fk", "_k_tip",
     "_k_tip_jacobian", "_k_contact_u", "_k_bodies", "_k_aba", "_k_nle", "_k_crba", "_k_sign",
     "_k_smc", "_k_rhs", "_k_sample_info",
     "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_samples", "_k_check",
 )
 _KERNELS: dict[str, Any] = {}
-_INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_add_congruence",
+_INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_force_act", "_k_motion_inv",
+           "_k_rot_block", "_k_add_congruence",
            "_k_base_acceleration", "_k_rot", "_k_tip")
+
+
+def _no_chain(q: Any, v: Any, tau: Any, wall: Any, a: Any, info: Any) -> None:
+    """Stands in for a generated chain function where none is used (P[2][2] == 0)."""
 
 
 def numba_available() -> bool:
@@ -863,6 +937,11 @@ def _compiled() -> dict[str, Any]:
     """The numba-compiled kernels (compiled once, cached on disk by numba)."""
     if not _KERNELS:
         numba = importlib.import_module("numba")
+        # the chain function is a numba first-class function value (experimental in numba,
+        # stable in use here: one signature, called through its address)
+        warnings.filterwarnings(
+            "ignore", message="First-class function type feature is experimental"
+        )
         g = globals()
         for name in _KERNEL_NAMES:
             _KERNELS[name + "_py"] = g[name]
@@ -871,5 +950,13 @@ def _compiled() -> dict[str, Any]:
             g[name] = numba.njit(cache=True, nogil=True, **opts)(g[name])
         for name in _KERNEL_NAMES:
             _KERNELS[name] = g[name]
+        _KERNELS["_no_chain"] = numba.cfunc(CHAIN_SIGNATURE(), cache=True, nogil=True)(_no_chain)
     return _KERNELS
+
+
+def CHAIN_SIGNATURE() -> Any:  # noqa: N802 (a numba type, named like one)
+    """Numba signature of a chain function: void(q*, v*, tau*, wall*, a*, info*)."""
+    types = importlib.import_module("numba").types
+    f = types.CPointer(types.float64)
+    return types.void(f, f, f, f, f, f)
 

@@ -1,0 +1,150 @@
+"""The generated chain dynamics (`pegasus.integration.codegen`) against Pinocchio and against
+the generic compiled kernels.
+
+Tolerances: the generated code evaluates the same equations as Pinocchio's `aba` and frame
+kinematics with the model constants folded, i.e. in a different summation order; over random
+states with |q|, |v| <= 2 and torques ~ 1 the accelerations (up to ~1e3 rad/s^2 for the light
+Pegasus links) agree to 1e-9 relative and positions to 1e-14 m. Closed loops agree with the
+generic kernels to the same 1e-9 as the other fast paths (tests/test_fast_path.py).
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import pegasus
+from pegasus import DahlFriction, IntegratorOptions, Wall, simulate
+from pegasus.integration import codegen
+from pegasus.integration import kernels as K
+from pegasus.integration.kernel_params import _kernel_params
+from pegasus.integration.plant import _Plant
+
+pytestmark = pytest.mark.skipif(not K.numba_available(), reason="numba not installed")
+
+ACC_RTOL = 1e-9
+POS_ATOL = 1e-12
+
+
+def _ptr(a: np.ndarray):
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+def _robots(pegasus_robot, slider_urdf):
+    return {
+        "pegasus": pegasus_robot,
+        "ur5": pegasus.RobotModel.from_example_robot_data("ur5", "tool0"),
+        "panda": pegasus.RobotModel.from_example_robot_data(
+            "panda", "panda_hand_tcp",
+            locked_joints=("panda_finger_joint1", "panda_finger_joint2")),
+        "slider": pegasus.RobotModel.from_urdf(slider_urdf, "tip"),
+    }
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["pegasus", "ur5", "panda", "slider"])
+def test_generated_chain_matches_pinocchio(pegasus_robot, slider_urdf, rng, name):
+    """Accelerations (pin.aba with the wall's J^T n F), gap, force and tip position."""
+    robot = _robots(pegasus_robot, slider_urdf)[name]
+    m, d, n = robot.model, robot.model.createData(), robot.n
+    qs = rng.uniform(-1.0, 1.0, (60, n)) + pin.neutral(m)
+    xs = []
+    for q in qs:
+        pin.framesForwardKinematics(m, d, q)
+        xs.append(d.oMf[robot.tip_frame_id].translation[0])
+    # a wall x = median of the tips, normal -x: about half of the states push into it
+    point = (float(np.median(xs)), 0.0, 0.0)
+    wall = Wall(point=point, normal=(-1.0, 0.0, 0.0), stiffness=3000.0, damping=4.0)
+    plant = _Plant(robot, wall, None, None, None)
+    P = _kernel_params(plant, generated=True)
+    assert P is not None and P[2][2] == 1
+    fn = P[24]
+    wl = P[25].copy()
+    fid = plant.fid
+    n_contact = 0
+    for q in qs:
+        v = rng.uniform(-2.0, 2.0, n)
+        tau = rng.normal(size=n)
+        a, info = np.zeros(n), np.zeros(5)
+        wl[9] = 1.0
+        fn.ctypes(_ptr(q), _ptr(v), _ptr(tau), _ptr(wl), _ptr(a), _ptr(info))
+        pin.framesForwardKinematics(m, d, q)
+        tip = d.oMf[fid].translation.copy()
+        g = float(np.dot(wall.normal, tip - np.asarray(wall.point)))
+        J = pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, n)[:3]
+        F, tc = 0.0, np.zeros(n)
+        if g < 0:
+            F = max(0.0, -wall.stiffness * g - wall.damping * float(np.dot(wall.normal, J @ v)))
+            tc = F * J.T @ np.asarray(wall.normal)
+            n_contact += F > 0
+        a_ref = pin.aba(m, d, q, v, tau + tc)
+        np.testing.assert_allclose(a, a_ref, rtol=ACC_RTOL, atol=ACC_RTOL * np.abs(a_ref).max())
+        np.testing.assert_allclose(info[2:5], tip, atol=POS_ATOL, rtol=0)
+        assert info[0] == pytest.approx(g, abs=POS_ATOL)
+        assert info[1] == pytest.approx(F, rel=1e-9, abs=1e-9)
+        # kinematics only: the same sample information, accelerations untouched
+        a2, info2 = np.full(n, 7.0), np.zeros(5)
+        wl[9] = 0.0
+        fn.ctypes(_ptr(q), _ptr(v), _ptr(tau), _ptr(wl), _ptr(a2), _ptr(info2))
+        assert np.all(a2 == 7.0) and np.array_equal(info, info2)
+    assert n_contact >= 5  # the contact branch was exercised
+
+
+def test_generated_source_folds_constants(pegasus_robot):
+    """The Pegasus arm's code is small: its zero inertia entries and unit axes are folded."""
+    plant = _Plant(pegasus_robot, Wall.paper(0.45, 1000.0), None, None, None)
+    P = _kernel_params(plant)
+    src = codegen.chain_source(P)
+    assert "math.cos(q[0])" in src and "math.sin(q[2])" in src
+    assert src.count("\n") < 400  # the generic algorithm unrolled without folding: > 1500
+    assert codegen.chain_source(P) == src  # deterministic (the cache key is its hash)
+
+
+def test_generated_chain_cached_on_disk(pegasus_robot, tmp_path, monkeypatch):
+    """The source lands in PEGASUS_CACHE_DIR under its hash; a new P reuses the function."""
+    monkeypatch.setenv("PEGASUS_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(codegen, "_FUNCTIONS", {})
+    plant = _Plant(pegasus_robot, None, None, None, None)
+    P1 = _kernel_params(plant, generated=True)
+    files = list((tmp_path / "chains").glob("chain_*.py"))
+    assert len(files) == 1 and files[0].read_text() == codegen.chain_source(P1)
+    P2 = _kernel_params(plant, generated=True)
+    assert P2[24] is P1[24]
+
+
+def _paper(robot, generated, mode="output", duration=0.5):
+    from pegasus.control.hinf import hinf_synthesis, reduced_design_model
+    from pegasus.control.reference import pegasus_desired_configuration
+    from pegasus.control.sliding_mode import SlidingModeController, SlidingModeGains
+    from pegasus.observer.hinf_observer import HinfObserver
+
+    wall = Wall.paper(0.45, 1000.0)
+    qd = pegasus_desired_configuration(25.0, wall)
+    fr = DahlFriction((0.05, 0.05, 0.02), (10.0, 10.0, 5.0), (0.1, 0.1, 0.05))
+    g = SlidingModeGains.table2()
+    syn = hinf_synthesis(
+        reduced_design_model(g.nu, g.mu, np.linalg.inv(robot.mass_matrix(qd)), 100.0))
+    ctrl = SlidingModeController(robot, qd, g, wall=wall, friction=fr, mode=mode,
+                                 attenuator=HinfObserver(syn, qd, 1e-3))
+    return simulate(robot, q0=np.radians([22.5, 45, 45]), duration=duration, wall=wall,
+                    friction=fr, controller=ctrl, control_rate=1000.0,
+                    torque_disturbance=pegasus.paper_torque_disturbance(),
+                    options=IntegratorOptions(method="compiled", generated_dynamics=generated))
+
+
+@pytest.mark.parametrize("mode", ["output", "full"])
+def test_closed_loop_generated_matches_generic(pegasus_robot, mode):
+    """The paper's loop through the contact: generated vs generic kernels (1e-9, same steps)."""
+    a = _paper(pegasus_robot, True, mode)
+    b = _paper(pegasus_robot, False, mode)
+    assert len(a.onsets) == len(b.onsets) >= 1
+    np.testing.assert_allclose(a.t, b.t, atol=1e-9, rtol=0)
+    for name in ("q", "v", "friction_state", "tau"):
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), atol=1e-9, rtol=0)
+    np.testing.assert_allclose(a.contact_force, b.contact_force, atol=1e-6, rtol=0)
+    for ea, eb in zip(a.events, b.events, strict=True):
+        assert ea.kind == eb.kind and abs(ea.time - eb.time) < 1e-9
+    assert a.info["steps"] == b.info["steps"]
