@@ -61,7 +61,8 @@ def test_generated_chain_matches_pinocchio(pegasus_robot, slider_urdf, rng, name
     plant = _Plant(robot, wall, None, None, None)
     P = _kernel_params(plant, generated=True)
     assert P is not None and P[2][2] == 1
-    fn = P[24]
+    fn = codegen.chain_dynamics(P)
+    assert P[24][0] == fn.address != 0
     wl = P[25].copy()
     fid = plant.fid
     n_contact = 0
@@ -112,7 +113,8 @@ def test_generated_chain_cached_on_disk(pegasus_robot, tmp_path, monkeypatch):
     files = list((tmp_path / "chains").glob("chain_*.py"))
     assert len(files) == 1 and files[0].read_text() == codegen.chain_source(P1)
     P2 = _kernel_params(plant, generated=True)
-    assert P2[24] is P1[24]
+    assert P2[24][0] == P1[24][0] != 0
+    assert _kernel_params(plant)[24][0] == 0  # the generic kernels: no chain function
 
 
 def _paper(robot, generated, mode="output", duration=0.5):

@@ -19,8 +19,8 @@ of n joints:
   (2, n, 6, 6), the sample information (5,), a stage state (3 n,) and small 3x3 matrices
   (6, 3, 3). One P per simulation:
   two threads must not share one;
-* P[24:27]: the chain function (`pegasus.integration.codegen`, or a stand-in that does
-  nothing), its wall parameters [normal, point, k, c, has wall, dynamics flag] (10,) and a
+* P[24:27]: the address (1,) int of the chain function (`pegasus.integration.codegen`; 0
+  when mi[2] is 0), its wall parameters [normal, point, k, c, has wall, dynamics flag] (10,) and a
   scratch sample information (5,).
 
 Returns None when numba is missing or the model or the inputs are outside what the kernels
@@ -127,6 +127,8 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> tuple[Any, ...] | 
     wall = np.zeros(10)
     wall[0:8] = mf[3:11]
     wall[8] = plant.wall is not None
-    chain = codegen.chain_dynamics(P) if generated else kernels._compiled()["_no_chain"]
+    chain = np.zeros(1, dtype=np.int64)
+    if generated:
+        chain[0] = codegen.chain_dynamics(P).address
     return (*P, chain, wall, np.zeros(5))
 

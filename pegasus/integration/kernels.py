@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import importlib
 import math
-import warnings
 from typing import Any
 
 from pegasus.integration.tableau import _B, _C, _DP_A, _E
@@ -631,7 +630,7 @@ def _k_rhs(P: Any, t: float, y: Any, tau: Any, out: Any) -> None:
         # the chain's generated kinematics, contact and ABA (`pegasus.integration.codegen`)
         wl = P[25]
         wl[9] = 1.0
-        P[24](qu.ctypes, vu.ctypes, tauu.ctypes, wl.ctypes, au.ctypes, P[26].ctypes)
+        _call_chain(P[24][0], qu, vu, tauu, wl, au, P[26])
     else:
         _k_fk(P, qu)
         if mi[1] != 0:
@@ -663,7 +662,7 @@ def _k_sample_info(P: Any, y: Any, out: Any) -> None:
     if mi[2] != 0:
         wl = P[25]
         wl[9] = 0.0
-        P[24](qu.ctypes, vu.ctypes, tc.ctypes, wl.ctypes, wv[4].ctypes, out.ctypes)
+        _call_chain(P[24][0], qu, vu, tc, wl, wv[4], out)
         if mi[1] == 0:
             out[0] = math.inf
             out[1] = 0.0
@@ -920,8 +919,9 @@ _INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_force_act", "_k_moti
            "_k_base_acceleration", "_k_rot", "_k_tip")
 
 
-def _no_chain(q: Any, v: Any, tau: Any, wall: Any, a: Any, info: Any) -> None:
-    """Stands in for a generated chain function where none is used (P[2][2] == 0)."""
+def _call_chain(addr: int, q: Any, v: Any, tau: Any, wall: Any, a: Any, info: Any) -> None:
+    """Call the generated chain function at addr (`_compiled` puts numba's intrinsic here)."""
+    raise RuntimeError("generated chain dynamics need the compiled kernels")
 
 
 def numba_available() -> bool:
@@ -937,12 +937,10 @@ def _compiled() -> dict[str, Any]:
     """The numba-compiled kernels (compiled once, cached on disk by numba)."""
     if not _KERNELS:
         numba = importlib.import_module("numba")
-        # the chain function is a numba first-class function value (experimental in numba,
-        # stable in use here: one signature, called through its address)
-        warnings.filterwarnings(
-            "ignore", message="First-class function type feature is experimental"
-        )
         g = globals()
+        g["_call_chain"] = importlib.import_module(
+            "pegasus.integration._chain_call"
+        ).call_chain
         for name in _KERNEL_NAMES:
             _KERNELS[name + "_py"] = g[name]
         for name in _KERNEL_NAMES:
@@ -950,13 +948,5 @@ def _compiled() -> dict[str, Any]:
             g[name] = numba.njit(cache=True, nogil=True, **opts)(g[name])
         for name in _KERNEL_NAMES:
             _KERNELS[name] = g[name]
-        _KERNELS["_no_chain"] = numba.cfunc(CHAIN_SIGNATURE(), cache=True, nogil=True)(_no_chain)
     return _KERNELS
-
-
-def CHAIN_SIGNATURE() -> Any:  # noqa: N802 (a numba type, named like one)
-    """Numba signature of a chain function: void(q*, v*, tau*, wall*, a*, info*)."""
-    types = importlib.import_module("numba").types
-    f = types.CPointer(types.float64)
-    return types.void(f, f, f, f, f, f)
 
