@@ -37,6 +37,7 @@ def main() -> None:
 
     k = K._compiled()
     fk, contact, aba = k["_k_fk"], k["_k_contact_u"], k["_k_aba"]
+    call_chain = K._call_chain  # the intrinsic, once the kernels are compiled
 
     @numba.njit
     def loop_generic(P, q, v, tau, acc, calls):  # type: ignore[no-untyped-def]
@@ -48,11 +49,11 @@ def main() -> None:
 
     @numba.njit
     def loop_generated(P, q, v, tau, acc, calls):  # type: ignore[no-untyped-def]
-        fn, wl, info = P[24], P[25], P[26]
+        addr, wl, info = P[24][0], P[25], P[26]
         wl[9] = 1.0
         for _ in range(calls):
             q[0] += 1e-12
-            fn(q.ctypes, v.ctypes, tau.ctypes, wl.ctypes, acc.ctypes, info.ctypes)
+            call_chain(addr, q, v, tau, wl, acc, info)
 
     robots = {
         "pegasus": pegasus.load_pegasus(),

@@ -132,10 +132,10 @@ def test_general_wall_behind_the_base():
 
 
 def _long_period_run(method: str, budget: float) -> float:
-    """One 4000 s control period (rate 0.00025 Hz) with Dahl friction; returns elapsed [s].
+    """One 40000 s control period (rate 2.5e-5 Hz) with Dahl friction; returns elapsed [s].
 
     Long enough that no path finishes it inside the budget (the compiled path with the
-    generated chain dynamics needs ~1.5 s for it).
+    generated chain dynamics needs ~1.9 s and 1e7 right-hand sides for it).
     """
     robot = pegasus.load_pegasus()
     friction = pegasus.DahlFriction.uniform(3, sigma0=0.05, sigma1=10.0, coulomb=0.1)
@@ -152,8 +152,8 @@ def _long_period_run(method: str, budget: float) -> float:
         pegasus.simulate(
             robot,
             q0=[0.0, 1.2, 1.2],
-            duration=4000.0,
-            control_rate=0.00025,
+            duration=40000.0,
+            control_rate=2.5e-5,
             friction=friction,
             options=pegasus.IntegratorOptions(max_wall_time=budget, method=method),
         )

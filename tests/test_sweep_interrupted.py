@@ -15,7 +15,7 @@ import pytest
 SPEC = """
 [sweep]
 base = "paper"
-duration_s = 0.3
+duration_s = 5.0
 kind = "grid"
 controller = "smc"
 
@@ -55,7 +55,7 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
             break
         if proc.poll() is not None:
             pytest.fail("the sweep finished before it could be interrupted; make it longer")
-        time.sleep(0.05)
+        time.sleep(0.01)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=60)
     done_before = len(_rows(cut)) - 1

@@ -686,7 +686,8 @@ def _k_dp(P: Any, t: float, y: Any, f0: Any, h: float, tau: Any, rtol: float, at
           ynew: Any, fnew: Any, K: Any) -> float:
     """One Dormand-Prince 5(4) step into ynew, fnew; returns the scaled error norm."""
     N = y.shape[0]
-    K[0] = f0
+    for m in range(N):
+        K[0, m] = f0[m]
     yi = P[22]
     for i in range(1, 7):
         for m in range(N):
@@ -818,8 +819,9 @@ def _k_advance(P: Any, t: float, y: Any, f0: Any, h: float, h_max: float, t_next
             if not in_contact:
                 max_gap = max(max_gap, g_new)
         t = t + h
-        y[:] = ynew
-        f0[:] = fnew
+        for m in range(y.shape[0]):
+            y[m] = ynew[m]
+            f0[m] = fnew[m]
         if retrying:
             h = max(h_resume, h)
         else:
@@ -934,7 +936,14 @@ def numba_available() -> bool:
 
 
 def _compiled() -> dict[str, Any]:
-    """The numba-compiled kernels (compiled once, cached on disk by numba)."""
+    """The numba-compiled kernels (compiled once, cached on disk by numba).
+
+    Compiled without numba's reference-counting runtime (``_nrt=False``): the kernels
+    allocate nothing (every array they touch is an argument, a view of one, or in P), so
+    they need no reference counts, and numba's increments and decrements of the meminfo of
+    each of P's ~27 arrays at every non-inlined call cost ~0.4 us per call (the 10 s paper
+    run: 0.226 s -> 0.092 s). A kernel that allocated would not compile.
+    """
     if not _KERNELS:
         numba = importlib.import_module("numba")
         g = globals()
@@ -945,7 +954,7 @@ def _compiled() -> dict[str, Any]:
             _KERNELS[name + "_py"] = g[name]
         for name in _KERNEL_NAMES:
             opts = {"inline": "always"} if name in _INLINE else {}
-            g[name] = numba.njit(cache=True, nogil=True, **opts)(g[name])
+            g[name] = numba.njit(cache=True, nogil=True, _nrt=False, **opts)(g[name])
         for name in _KERNEL_NAMES:
             _KERNELS[name] = g[name]
     return _KERNELS
