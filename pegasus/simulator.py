@@ -25,9 +25,11 @@ implicit-solver territory at 1 kHz control, and exact restarts make the kinks ha
 Same inputs give the identical result: nothing random happens inside (noise signals are
 seeded and indexed by sample).
 
-Layout: this module holds the public API and the loop over control samples; the pieces it
+Layout: this module holds the public API (`simulate` validates its inputs and builds a
+`_Run`, which owns one simulation's state and its loop over control samples); the pieces it
 drives live in `pegasus.integration` (`plant`: the right-hand side; `dopri`: steps, events,
-reversals; `kernels` and `kernel_params`: the numba path; `recorder`: the result rows).
+reversals; `kernels`, `kernel_params` and `codegen`: the numba path; `recorder`: the result
+rows).
 """
 
 
@@ -312,6 +314,12 @@ def simulate(
             f"control_rate must be a finite rate > 0 Hz, got {control_rate!r} (1 kHz is the "
             "paper's rig)"
         )
+    if duration * control_rate > MAX_CONTROL_SAMPLES:
+        raise ParameterError(
+            f"duration {duration:g} s at {control_rate:g} Hz is {duration * control_rate:.3g} "
+            f"control samples (more than {MAX_CONTROL_SAMPLES:.0e}); shorten the run or lower "
+            "the rate"
+        )
     opts = options or IntegratorOptions()
     if controller is None:
         controller = ZeroTorque(n)
@@ -320,7 +328,6 @@ def simulate(
     method = opts.method
     plant_args = (robot, wall, friction, torque_disturbance, friction_disturbance)
     plant = (_Plant if method == "reference" else _FastPlant)(*plant_args)
-    kern: dict[str, Any] | None = None
     P: tuple[Any, ...] | None = None
     if method in ("auto", "compiled"):
         P = (_kernel_params(plant, generated=opts.generated_dynamics)
@@ -330,376 +337,444 @@ def simulate(
                 "method='compiled' needs numba (pip install numba), a chain of revolute or "
                 "prismatic joints and Sinusoid (or no) disturbances; use method='fast'"
             )
-        if P is not None:
-            kern = _compiled()
-            method = "compiled"
-        else:
-            method = "fast"
-    StepFn = Callable[..., tuple[FloatArray, float, FloatArray]]
-    step_fn: StepFn = _dp_step
-    reversal_fn = _velocity_reversal if method == "reference" else _velocity_reversal_fast
-    Ts = 1.0 / float(control_rate)
-    h_max = min(opts.max_step or Ts, Ts)
-    if duration * control_rate > MAX_CONTROL_SAMPLES:
-        raise ParameterError(
-            f"duration {duration:g} s at {control_rate:g} Hz is {duration * control_rate:.3g} "
-            f"control samples (more than {MAX_CONTROL_SAMPLES:.0e}); shorten the run or lower "
-            "the rate"
-        )
-    n_samples = int(math.floor(duration * control_rate + 1e-9))
-    # the compiled loop returns every slice_steps steps so the wall-clock budget is checked
-    slice_steps = -1 if opts.max_wall_time is None else 200
-    t_end = t0 + duration
+        method = "compiled" if P is not None else "fast"
+    y0 = np.concatenate([q0, v0, z0a])
+    run = _Run(plant, ctrl, opts, method, P, y0, t0, float(duration), float(control_rate),
+               sensor_noise)
+    return run.execute()
 
-    y = np.concatenate([q0, v0, z0a])
-    rec = _Recorder()
-    events: list[ContactEvent] = []
-    info: dict[str, Any] = {
-        "steps": 0,
-        "rejected_steps": 0,
-        "event_iterations": 0,
-        "velocity_reversals": 0,
-        "control_samples": 0,
-        "sample_time_s": Ts,
-        "method": method,
-    }
-    g = plant.gap(q0)
-    in_contact = g < 0.0
-    if in_contact:
-        logger.warning("initial posture penetrates the wall by %.3g m", -g)
-    max_gap_since_release = -math.inf
-    last_release: int | None = None
-    wall_start = time.perf_counter()
-    tau = np.zeros(n)
-    t = t0
-    h = min(h_max, 1e-4)
 
-    ck: _ControllerKernel | None = None  # the controller as a kernel (compiled method)
-    noise = np.zeros((1, n))  # w0 at every sample, and the record blocks, for `_k_samples`
-    out: tuple[FloatArray, ...] | None = None
+class _Run:
+    """One simulation: its state, the loop over control samples and the intervals between.
 
-    def finish_info() -> None:
-        """Final run statistics (the compiled path counts its steps in ctr)."""
-        if kern is not None:
-            info["steps"] = int(ctr[0])
-            info["rejected_steps"] = int(ctr[1])
-            info["velocity_reversals"] = int(ctr[2])
-        info["wall_time_s"] = time.perf_counter() - wall_start
-        info["rhs_evaluations"] = plant.evaluations + int(ctr[3])
+    `simulate` validates the inputs and builds it; `execute` runs it once. The state is
+    (t, y, f0 = dy/dt at t, h = the next step size, in_contact) plus the record, the events
+    and the counters. Three integrator paths share the step logic: "reference" and "fast"
+    step in Python (`_interval_python`), "compiled" in the numba kernels
+    (`_interval_compiled`), and with the paper's law compiled too, whole runs of samples
+    go through `_k_samples` (`_samples_compiled`), which returns only for what Python must do
+    (locate a contact event, check the wall clock, empty a full record block).
+    """
 
-    def bad_torque(tau_bad: FloatArray) -> SimulationDiverged:
-        return diverged(
-            f"controller returned a non-finite torque {tau_bad.tolist()} at t = {t:.6g} s; "
-            "check its gains and inputs"
-        )
+    def __init__(
+        self,
+        plant: _Plant,
+        ctrl: Controller,
+        opts: IntegratorOptions,
+        method: str,
+        P: tuple[Any, ...] | None,
+        y0: FloatArray,
+        t0: float,
+        duration: float,
+        control_rate: float,
+        sensor_noise: Signal | None,
+    ) -> None:
+        n = plant.n
+        self.plant, self.ctrl, self.opts, self.P = plant, ctrl, opts, P
+        self.n, self.sensor_noise = n, sensor_noise
+        self.kern: dict[str, Any] | None = _compiled() if P is not None else None
+        self.control_rate = control_rate
+        self.Ts = 1.0 / control_rate
+        self.h_max = min(opts.max_step or self.Ts, self.Ts)
+        self.n_samples = int(math.floor(duration * control_rate + 1e-9))
+        # the compiled loop returns every slice_steps steps so the wall-clock budget is checked
+        self.slice_steps = -1 if opts.max_wall_time is None else 200
+        self.t0, self.t_end = t0, t0 + duration
+        self.reversal_fn = _velocity_reversal if method == "reference" else _velocity_reversal_fast
 
-    def diverged(msg: str) -> SimulationDiverged:
-        if ck is not None:
-            ck.store()
-        finish_info()
-        info["diverged_at_s"] = t
-        _close_release()
-        res = _result(rec, plant, wall, float(control_rate), events, info, "diverged")
-        return SimulationDiverged(msg, res)
+        self.y = y0
+        self.t = t0
+        self.h = min(self.h_max, 1e-4)
+        self.tau = np.zeros(n)
+        self.rec = _Recorder()
+        self.events: list[ContactEvent] = []
+        self.info: dict[str, Any] = {
+            "steps": 0,
+            "rejected_steps": 0,
+            "event_iterations": 0,
+            "velocity_reversals": 0,
+            "control_samples": 0,
+            "sample_time_s": self.Ts,
+            "method": method,
+        }
+        g = plant.gap(y0[:n])
+        self.in_contact = g < 0.0
+        if self.in_contact:
+            logger.warning("initial posture penetrates the wall by %.3g m", -g)
+        self.max_gap_since_release = -math.inf
+        self.last_release: int | None = None
+        self.wall_start = time.perf_counter()
 
-    def _close_release() -> None:
-        if last_release is not None:
-            e = events[last_release]
-            events[last_release] = _replace_gap(e, max_gap_since_release)
+        self.ck: _ControllerKernel | None = None  # the controller as a kernel (compiled)
+        self.noise = np.zeros((1, n))  # w0 at every sample, and the record blocks (_k_samples)
+        self.out: tuple[FloatArray, ...] | None = None
+        n_state = 3 * n
+        self.ctr = np.zeros(4, dtype=np.int64)  # compiled: steps, rejected, reversals, rhs
+        self.K = np.zeros((7, n_state))
+        self.sinfo = np.zeros(5)  # compiled: [gap, force, tip] at the current state
+        self.ws = (np.zeros(n_state), np.zeros(n_state), self.K)
+        self.f0 = np.zeros(n_state)
+        self.step_fn: Callable[..., tuple[FloatArray, float, FloatArray]] = _dp_step
+        if self.kern is not None:
+            self.kern["_k_sample_info"](P, self.y.copy(), self.sinfo)
+            self.ynew_ev, self.fnew_ev = np.zeros(n_state), np.zeros(n_state)
+            self.step_fn = self._step_compiled
+        elif method == "fast":
+            self.step_fn = self._step_fast
 
-    def check_state(t_now: float, y_now: FloatArray) -> None:
-        if not np.all(np.isfinite(y_now)):
-            raise diverged(
-                f"state became non-finite at t = {t_now:.6g} s; reduce the gains or the wall "
-                "stiffness, or raise the control rate"
-            )
-        speed = float(np.max(np.abs(y_now[n : 2 * n])))
-        if speed > opts.max_speed:
-            raise diverged(
-                f"joint speed {speed:.3g} exceeds max_speed = {opts.max_speed:g} at t = "
-                f"{t_now:.6g} s: the closed loop is unstable; reduce the gains or the wall "
-                "stiffness, or raise the control rate"
-            )
-        evals = plant.evaluations + int(ctr[3])
-        if opts.max_rhs_evaluations is not None and evals > opts.max_rhs_evaluations:
-            raise diverged(
-                f"right-hand-side budget of {opts.max_rhs_evaluations} evaluations exhausted at "
-                f"t = {t_now:.6g} s; the problem is too stiff for the tolerances: reduce the "
-                "wall stiffness or raise max_rhs_evaluations"
-            )
-        if opts.max_wall_time is not None and time.perf_counter() - wall_start > opts.max_wall_time:
-            raise diverged(
-                f"wall-clock budget of {opts.max_wall_time:g} s exhausted at t = {t_now:.6g} s; "
-                "raise max_wall_time or simplify the problem"
-            )
+    # ---- the run
 
-    ctr = np.zeros(4, dtype=np.int64)  # compiled path: steps, rejected, reversals, rhs calls
-    n_state = 3 * n
-    K = np.zeros((7, n_state))
-    sinfo = np.zeros(5)
-    ws = (np.zeros(n_state), np.zeros(n_state), K)
-    f0 = np.zeros(n_state)
-    if kern is not None:
-        assert P is not None
-        y_c = y.copy()
-        kern["_k_sample_info"](P, y_c, sinfo)
-        k_dp = kern["_k_dp"]
-        ynew_ev, fnew_ev = np.zeros(n_state), np.zeros(n_state)
-
-        def _step_compiled(
-            f: Callable[[float, FloatArray], FloatArray],
-            t_s: float,
-            y_s: FloatArray,
-            f_s: FloatArray,
-            h_s: float,
-            rtol: float,
-            atol: float,
-        ) -> tuple[FloatArray, float, FloatArray]:
-            ctr[3] += 6
-            err_s = k_dp(P, t_s, y_s, f_s, h_s, tau, rtol, atol, ynew_ev, fnew_ev, K)
-            return ynew_ev.copy(), err_s, fnew_ev.copy()
-
-        step_fn = _step_compiled
-    elif method == "fast":
-
-        def _step_fast(
-            f: Callable[[float, FloatArray], FloatArray],
-            t_s: float,
-            y_s: FloatArray,
-            f_s: FloatArray,
-            h_s: float,
-            rtol: float,
-            atol: float,
-        ) -> tuple[FloatArray, float, FloatArray]:
-            return _dp_step_fast(f, t_s, y_s, f_s, h_s, rtol, atol, K)
-
-        step_fn = _step_fast
-
-    def on_crossing(h_c: float, g_end: float) -> None:
-        """Locate the event inside the step [t, t + h_c] and record it."""
-        nonlocal t, y, f0, in_contact, last_release, max_gap_since_release
-        tau_ev, y_ev, f_ev, iters = _locate_event(
-            plant,
-            t,
-            y,
-            f0,
-            h_c,
-            g_prev=plant.gap(y[:n]),
-            g_end=g_end,
-            rtol=opts.rtol,
-            atol=opts.atol,
-            tol=opts.event_tol,
-            step=step_fn,
-        )
-        info["event_iterations"] += iters
-        t = t + tau_ev
-        y = y_ev
-        f0 = f_ev
-        in_contact = not in_contact
-        kind = "onset" if in_contact else "release"
-        qe, ve = y[:n], y[n : 2 * n]
-        J = plant.jacobian(qe)
-        vt = J @ ve
-        _, Fe, _ = plant.contact(qe, ve)
-        if kind == "onset":
-            _close_release()
-            last_release = None
-        events.append(ContactEvent(kind, t, vt, float(plant.wn @ vt), Fe, qe.copy()))
-        if kind == "release":
-            last_release = len(events) - 1
-            max_gap_since_release = 0.0
-        rec.add(plant, t, y, tau, sample=False)
-
-    def max_evals_left() -> int:
-        if opts.max_rhs_evaluations is None:
-            return -1
-        return opts.max_rhs_evaluations - plant.evaluations
-
-    def finish_interval_compiled(t_next: float, pending: tuple[Any, ...] | None) -> None:
-        """Integrate (compiled) to t_next, locating crossings; leaves t = t_next, sinfo updated.
-
-        ``pending``: a status the kernel already returned for this interval, handled first.
-        """
-        nonlocal t, h, max_gap_since_release
-        assert kern is not None and P is not None
-        while True:
-            if pending is None:
-                status, t, h, g_end, h_c, mg, t_bad = kern["_k_advance"](
-                    P, t, y, f0, h, h_max, t_next, tau, opts.rtol, opts.atol,
-                    opts.max_speed, in_contact, max_gap_since_release, ctr, max_evals_left(),
-                    ws, slice_steps,
-                )
-                if not in_contact:
-                    max_gap_since_release = mg
-            else:
-                status, g_end, h_c, t_bad = pending
-                pending = None
-            if status == _ST_DONE:
+    def execute(self) -> SimulationResult:
+        """Every control sample and the interval after it; the result (or the error)."""
+        k = -1
+        while k < self.n_samples:
+            k += 1
+            if k >= 1 and self.ck is not None:
+                k = self._samples_compiled(k)
+                continue
+            t_next = self._control_sample(k)
+            if t_next is None:
                 break
-            if status == _ST_SLICE:
-                check_state(t, y)  # raises when the wall-clock budget is spent
-                continue
-            if status == _ST_CROSS:
-                on_crossing(h_c, g_end)
-                h = max(min(h, t_next - t), 1e-9)
-                continue
-            if status == _ST_UNDERFLOW:
-                raise diverged(
-                    f"step size underflow at t = {t:.6g} s (h = {h:.3g} s): the system "
-                    "is too stiff; reduce the wall stiffness or the gains"
-                )
-            check_state(t_bad, ws[0] if t_bad != t else y)
-            raise diverged(f"integration failed at t = {t_bad:.6g} s")  # pragma: no cover
-        t = t_next
-        kern["_k_sample_info"](P, y, sinfo)
+            if self.kern is not None:
+                self._interval_compiled(t_next)
+            else:
+                self._interval_python(t_next)
+        self._close_release()
+        if self.ck is not None:
+            self.ck.store()
+        self._finish_info()
+        if self.in_contact and self.events == [] and self.plant.wall is not None:
+            self.info["initial_contact"] = True
+        return self._result("ok")
 
-    def samples_compiled(k0: int) -> int:
-        """Samples k0, k0 + 1, ... in compiled calls (`_k_samples`).
+    def _control_sample(self, k: int) -> float | None:
+        """Sample k: measure, compute and hold the torque, record the row.
 
-        Returns the last sample handled, its interval finished (n_samples at the end).
+        Returns the end of the interval that follows, or None after the last sample.
         """
-        nonlocal t, h, tau, max_gap_since_release
-        assert kern is not None and ck is not None and out is not None
-        k_at = k0
-        while True:
-            status, k_at, t, h, g_end, h_c, mg, t_bad, rows = kern["_k_samples"](
-                P, ck.Pc, ck.C, ck.cs, y, f0, sinfo, ck.u, ck.tele, ck.qm, t0, Ts, k_at,
-                n_samples, t_end, h, h_max, opts.rtol, opts.atol, opts.max_speed, in_contact,
-                max_gap_since_release, ctr, max_evals_left(), ws, slice_steps, noise,
-                sensor_noise is not None, *out,
-            )
-            if not in_contact:
-                max_gap_since_release = mg
-            rec.add_rows(*(a[:rows] for a in out[:4]))
-            rec.add_telemetry_rows(out[0][:rows], out[4][:rows])
-            info["control_samples"] += rows
-            tau = ck.u.copy()
-            plant.tau = tau
-            if status == _ST_ALL_SAMPLES:
-                return n_samples
-            if status == _ST_TORQUE:
-                raise bad_torque(ck.u)
-            if status == _ST_PAUSE:
-                check_state(t, y)
-                continue
-            # the kernel stopped inside sample k_at's interval: finish it here
-            t_next = min(t0 + (k_at + 1) * Ts, t_end)
-            finish_interval_compiled(t_next, (status, g_end, h_c, t_bad))
-            return k_at
-
-    k = -1
-    while k < n_samples:
-        k += 1
-        if k >= 1 and ck is not None:
-            k = samples_compiled(k)
-            continue
-        t_k = _sample_time(k, t0, Ts, n_samples, t_end)
-        # ---- control sample: measure, compute, hold
-        t = t_k
+        n, plant, ctrl, opts = self.n, self.plant, self.ctrl, self.opts
+        t = self.t = _sample_time(k, self.t0, self.Ts, self.n_samples, self.t_end)
+        y = self.y
         q, v, z = y[:n], y[n : 2 * n], y[2 * n :]
-        q_meas = q + sensor_noise(t) if sensor_noise is not None else q.copy()
-        if kern is None:
+        q_meas = q + self.sensor_noise(t) if self.sensor_noise is not None else q.copy()
+        if self.kern is None:
             _, F_now, _ = plant.contact(q, v)
         else:
-            F_now = float(sinfo[1])
+            F_now = float(self.sinfo[1])
         if k == 0:
-            ctrl.reset(Measurement(t, q_meas, v.copy(), z.copy(), F_now, Ts))
-            if kern is not None and opts.compiled_controller:
-                ck = _ControllerKernel.pack(ctrl)
-            info["controller"] = "compiled" if ck is not None else "python"
-            if ck is not None:
-                noise, out = _compiled_loop_arrays(sensor_noise, t0, Ts, n_samples, t_end, n)
-        if ck is not None:
-            ck.step(q_meas, v, z)
-            tau_new = ck.u
+            ctrl.reset(Measurement(t, q_meas, v.copy(), z.copy(), F_now, self.Ts))
+            if self.kern is not None and opts.compiled_controller:
+                self.ck = _ControllerKernel.pack(ctrl)
+            self.info["controller"] = "compiled" if self.ck is not None else "python"
+            if self.ck is not None:
+                self.noise, self.out = _compiled_loop_arrays(
+                    self.sensor_noise, self.t0, self.Ts, self.n_samples, self.t_end, n
+                )
+        if self.ck is not None:
+            self.ck.step(q_meas, v, z)
+            tau_new = self.ck.u
         else:
-            raw = ctrl.torque(Measurement(t, q_meas, v.copy(), z.copy(), F_now, Ts))
+            raw = ctrl.torque(Measurement(t, q_meas, v.copy(), z.copy(), F_now, self.Ts))
             tau_new = np.asarray(raw, dtype=float)
             if tau_new.shape != (n,):
                 raise ShapeError(
                     f"controller returned torque of shape {tau_new.shape}; expected ({n},)"
                 )
         if not math.isfinite(float(tau_new.sum())) and not np.all(np.isfinite(tau_new)):
-            raise bad_torque(tau_new)
-        tau = tau_new.copy()
-        plant.tau = tau
-        info["control_samples"] += 1
-        rec.add(plant, t, y, tau, sample_info=sinfo if kern is not None else None)
-        if ck is not None:
-            rec.add_telemetry_row(t, ck.tele)
+            raise self._bad_torque(tau_new)
+        self.tau = tau_new.copy()
+        plant.tau = self.tau
+        self.info["control_samples"] += 1
+        self.rec.add(plant, t, y, self.tau,
+                     sample_info=self.sinfo if self.kern is not None else None)
+        if self.ck is not None:
+            self.rec.add_telemetry_row(t, self.ck.tele)
         else:
-            rec.add_telemetry(t, ctrl.telemetry())
-        t_next = min(t0 + (k + 1) * Ts, t_end)
-        if t_next <= t + 1e-15:
-            break
-        # ---- integrate over [t, t_next] with the torque held
-        if kern is not None:
-            if opts.max_wall_time is not None:
-                check_state(t, y)
-            kern["_k_rhs"](P, t, y, tau, f0)
-            ctr[3] += 1
-            finish_interval_compiled(t_next, None)
-            continue
-        f0 = plant.rhs(t, y)
+            self.rec.add_telemetry(t, ctrl.telemetry())
+        t_next = min(self.t0 + (k + 1) * self.Ts, self.t_end)
+        return None if t_next <= t + 1e-15 else t_next
+
+    # ---- the Python step loop ("reference", "fast")
+
+    def _interval_python(self, t_next: float) -> None:
+        """Integrate over [t, t_next] with the torque held (Dormand-Prince steps in Python)."""
+        n, plant, opts, info = self.n, self.plant, self.opts, self.info
+        self.f0 = plant.rhs(self.t, self.y)
         retrying_kink = False
-        h_resume = h
-        while t < t_next - 1e-15:
-            h = min(h, h_max, t_next - t)
+        h_resume = self.h
+        while self.t < t_next - 1e-15:
+            t, y, f0 = self.t, self.y, self.f0
+            h = min(self.h, self.h_max, t_next - t)
             if t_next - t - h < 1e-14:
                 h = t_next - t
-            y_new, err, f_new = step_fn(plant.rhs, t, y, f0, h, opts.rtol, opts.atol)
+            self.h = h
+            y_new, err, f_new = self.step_fn(plant.rhs, t, y, f0, h, opts.rtol, opts.atol)
             info["steps"] += 1
             if not np.isfinite(err):
                 err = 1e10
             if err > 1.0:
                 info["rejected_steps"] += 1
-                h_kink = reversal_fn(y, y_new, f0, f_new, h, n) if friction else None
+                h_kink = (self.reversal_fn(y, y_new, f0, f_new, h, n)
+                          if plant.friction else None)
                 if h_kink is not None and not retrying_kink:
                     # the Dahl |v| kink: end the step just past the reversal (see module doc)
                     h_resume = h - h_kink
-                    h = h_kink
+                    self.h = h_kink
                     retrying_kink = True
                     info["velocity_reversals"] += 1
                     continue
                 retrying_kink = False
-                h *= max(0.2, 0.9 * err**-0.2)
-                if h < 1e-14:
-                    raise diverged(
-                        f"step size underflow at t = {t:.6g} s (h = {h:.3g} s): the system "
+                self.h = h * max(0.2, 0.9 * err**-0.2)
+                if self.h < 1e-14:
+                    raise self._diverged(
+                        f"step size underflow at t = {t:.6g} s (h = {self.h:.3g} s): the system "
                         "is too stiff; reduce the wall stiffness or the gains"
                     )
-                check_state(t, y)
+                self._check_state(t, y)
                 continue
-            check_state(t + h, y_new)
+            self._check_state(t + h, y_new)
             crossed = False
             if plant.wall is not None:
                 g_new = plant.gap(y_new[:n])
-                crossed = (g_new < 0.0) if not in_contact else (g_new > 0.0)
-                if not crossed and not in_contact:
-                    max_gap_since_release = max(max_gap_since_release, g_new)
+                crossed = (g_new < 0.0) if not self.in_contact else (g_new > 0.0)
+                if not crossed and not self.in_contact:
+                    self.max_gap_since_release = max(self.max_gap_since_release, g_new)
             if crossed:
-                on_crossing(h, g_new)
-                h = max(min(h, t_next - t), 1e-9)
+                self._on_crossing(h, g_new)
+                self.h = max(min(self.h, t_next - self.t), 1e-9)
                 continue
-            t = t + h
-            y = y_new
-            f0 = f_new
+            self.t = t + h
+            self.y = y_new
+            self.f0 = f_new
             if retrying_kink:
                 # past the kink the solution is smooth again: resume the step that hit it
-                h = max(h_resume, h)
+                self.h = max(h_resume, h)
             else:
-                h *= min(5.0, max(0.2, 0.9 * max(err, 1e-10) ** -0.2))
+                self.h = h * min(5.0, max(0.2, 0.9 * max(err, 1e-10) ** -0.2))
             retrying_kink = False
         # drop the float residue so the next sample lands on the grid
-        t = t_next
+        self.t = t_next
 
-    _close_release()
-    if ck is not None:
-        ck.store()
-    finish_info()
-    if in_contact and events == [] and plant.wall is not None:
-        info["initial_contact"] = True
-    return _result(rec, plant, wall, float(control_rate), events, info, "ok")
+    def _step_fast(
+        self,
+        f: Callable[[float, FloatArray], FloatArray],
+        t_s: float,
+        y_s: FloatArray,
+        f_s: FloatArray,
+        h_s: float,
+        rtol: float,
+        atol: float,
+    ) -> tuple[FloatArray, float, FloatArray]:
+        return _dp_step_fast(f, t_s, y_s, f_s, h_s, rtol, atol, self.K)
+
+    # ---- the compiled path
+
+    def _step_compiled(
+        self,
+        f: Callable[[float, FloatArray], FloatArray],
+        t_s: float,
+        y_s: FloatArray,
+        f_s: FloatArray,
+        h_s: float,
+        rtol: float,
+        atol: float,
+    ) -> tuple[FloatArray, float, FloatArray]:
+        """One kernel Dormand-Prince step (event location on the compiled path)."""
+        assert self.kern is not None
+        self.ctr[3] += 6
+        err_s = self.kern["_k_dp"](self.P, t_s, y_s, f_s, h_s, self.tau, rtol, atol,
+                                   self.ynew_ev, self.fnew_ev, self.K)
+        return self.ynew_ev.copy(), err_s, self.fnew_ev.copy()
+
+    def _interval_compiled(self, t_next: float) -> None:
+        """The right-hand side at the sample, then the interval in the kernels."""
+        assert self.kern is not None
+        if self.opts.max_wall_time is not None:
+            self._check_state(self.t, self.y)
+        self.kern["_k_rhs"](self.P, self.t, self.y, self.tau, self.f0)
+        self.ctr[3] += 1
+        self._finish_interval_compiled(t_next, None)
+
+    def _max_evals_left(self) -> int:
+        if self.opts.max_rhs_evaluations is None:
+            return -1
+        return self.opts.max_rhs_evaluations - self.plant.evaluations
+
+    def _finish_interval_compiled(self, t_next: float, pending: tuple[Any, ...] | None) -> None:
+        """Integrate (compiled) to t_next, locating crossings; leaves t = t_next, sinfo updated.
+
+        ``pending``: a status the kernel already returned for this interval, handled first.
+        """
+        kern, P, opts = self.kern, self.P, self.opts
+        assert kern is not None and P is not None
+        while True:
+            if pending is None:
+                status, self.t, self.h, g_end, h_c, mg, t_bad = kern["_k_advance"](
+                    P, self.t, self.y, self.f0, self.h, self.h_max, t_next, self.tau,
+                    opts.rtol, opts.atol, opts.max_speed, self.in_contact,
+                    self.max_gap_since_release, self.ctr, self._max_evals_left(), self.ws,
+                    self.slice_steps,
+                )
+                if not self.in_contact:
+                    self.max_gap_since_release = mg
+            else:
+                status, g_end, h_c, t_bad = pending
+                pending = None
+            if status == _ST_DONE:
+                break
+            if status == _ST_SLICE:
+                self._check_state(self.t, self.y)  # raises when the wall-clock budget is spent
+                continue
+            if status == _ST_CROSS:
+                self._on_crossing(h_c, g_end)
+                self.h = max(min(self.h, t_next - self.t), 1e-9)
+                continue
+            if status == _ST_UNDERFLOW:
+                raise self._diverged(
+                    f"step size underflow at t = {self.t:.6g} s (h = {self.h:.3g} s): the "
+                    "system is too stiff; reduce the wall stiffness or the gains"
+                )
+            self._check_state(t_bad, self.ws[0] if t_bad != self.t else self.y)
+            raise self._diverged(f"integration failed at t = {t_bad:.6g} s")  # pragma: no cover
+        self.t = t_next
+        kern["_k_sample_info"](P, self.y, self.sinfo)
+
+    def _samples_compiled(self, k0: int) -> int:
+        """Samples k0, k0 + 1, ... in compiled calls (`_k_samples`).
+
+        Returns the last sample handled, its interval finished (n_samples at the end).
+        """
+        kern, ck, out, opts = self.kern, self.ck, self.out, self.opts
+        assert kern is not None and ck is not None and out is not None
+        k_at = k0
+        while True:
+            status, k_at, self.t, self.h, g_end, h_c, mg, t_bad, rows = kern["_k_samples"](
+                self.P, ck.Pc, ck.C, ck.cs, self.y, self.f0, self.sinfo, ck.u, ck.tele, ck.qm,
+                self.t0, self.Ts, k_at, self.n_samples, self.t_end, self.h, self.h_max,
+                opts.rtol, opts.atol, opts.max_speed, self.in_contact,
+                self.max_gap_since_release, self.ctr, self._max_evals_left(), self.ws,
+                self.slice_steps, self.noise, self.sensor_noise is not None, *out,
+            )
+            if not self.in_contact:
+                self.max_gap_since_release = mg
+            self.rec.add_rows(*(a[:rows] for a in out[:4]))
+            self.rec.add_telemetry_rows(out[0][:rows], out[4][:rows])
+            self.info["control_samples"] += rows
+            self.tau = ck.u.copy()
+            self.plant.tau = self.tau
+            if status == _ST_ALL_SAMPLES:
+                return self.n_samples
+            if status == _ST_TORQUE:
+                raise self._bad_torque(ck.u)
+            if status == _ST_PAUSE:
+                self._check_state(self.t, self.y)
+                continue
+            # the kernel stopped inside sample k_at's interval: finish it here
+            t_next = min(self.t0 + (k_at + 1) * self.Ts, self.t_end)
+            self._finish_interval_compiled(t_next, (status, g_end, h_c, t_bad))
+            return k_at
+
+    # ---- contact events
+
+    def _on_crossing(self, h_c: float, g_end: float) -> None:
+        """Locate the event inside the step [t, t + h_c] and record it."""
+        n, plant, opts = self.n, self.plant, self.opts
+        tau_ev, y_ev, f_ev, iters = _locate_event(
+            plant,
+            self.t,
+            self.y,
+            self.f0,
+            h_c,
+            g_prev=plant.gap(self.y[:n]),
+            g_end=g_end,
+            rtol=opts.rtol,
+            atol=opts.atol,
+            tol=opts.event_tol,
+            step=self.step_fn,
+        )
+        self.info["event_iterations"] += iters
+        self.t = self.t + tau_ev
+        self.y = y_ev
+        self.f0 = f_ev
+        self.in_contact = not self.in_contact
+        kind = "onset" if self.in_contact else "release"
+        qe, ve = self.y[:n], self.y[n : 2 * n]
+        vt = plant.jacobian(qe) @ ve
+        _, Fe, _ = plant.contact(qe, ve)
+        if kind == "onset":
+            self._close_release()
+            self.last_release = None
+        self.events.append(ContactEvent(kind, self.t, vt, float(plant.wn @ vt), Fe, qe.copy()))
+        if kind == "release":
+            self.last_release = len(self.events) - 1
+            self.max_gap_since_release = 0.0
+        self.rec.add(plant, self.t, self.y, self.tau, sample=False)
+
+    def _close_release(self) -> None:
+        """Give the last release its largest gap before the next onset (or the end)."""
+        if self.last_release is not None:
+            e = self.events[self.last_release]
+            self.events[self.last_release] = _replace_gap(e, self.max_gap_since_release)
+
+    # ---- checks, failures and the result
+
+    def _check_state(self, t_now: float, y_now: FloatArray) -> None:
+        n, opts = self.n, self.opts
+        if not np.all(np.isfinite(y_now)):
+            raise self._diverged(
+                f"state became non-finite at t = {t_now:.6g} s; reduce the gains or the wall "
+                "stiffness, or raise the control rate"
+            )
+        speed = float(np.max(np.abs(y_now[n : 2 * n])))
+        if speed > opts.max_speed:
+            raise self._diverged(
+                f"joint speed {speed:.3g} exceeds max_speed = {opts.max_speed:g} at t = "
+                f"{t_now:.6g} s: the closed loop is unstable; reduce the gains or the wall "
+                "stiffness, or raise the control rate"
+            )
+        evals = self.plant.evaluations + int(self.ctr[3])
+        if opts.max_rhs_evaluations is not None and evals > opts.max_rhs_evaluations:
+            raise self._diverged(
+                f"right-hand-side budget of {opts.max_rhs_evaluations} evaluations exhausted at "
+                f"t = {t_now:.6g} s; the problem is too stiff for the tolerances: reduce the "
+                "wall stiffness or raise max_rhs_evaluations"
+            )
+        if (opts.max_wall_time is not None
+                and time.perf_counter() - self.wall_start > opts.max_wall_time):
+            raise self._diverged(
+                f"wall-clock budget of {opts.max_wall_time:g} s exhausted at t = {t_now:.6g} s; "
+                "raise max_wall_time or simplify the problem"
+            )
+
+    def _bad_torque(self, tau_bad: FloatArray) -> SimulationDiverged:
+        return self._diverged(
+            f"controller returned a non-finite torque {tau_bad.tolist()} at t = {self.t:.6g} s; "
+            "check its gains and inputs"
+        )
+
+    def _diverged(self, msg: str) -> SimulationDiverged:
+        """The error to raise, carrying the trajectory so far."""
+        if self.ck is not None:
+            self.ck.store()
+        self._finish_info()
+        self.info["diverged_at_s"] = self.t
+        self._close_release()
+        return SimulationDiverged(msg, self._result("diverged"))
+
+    def _finish_info(self) -> None:
+        """Final run statistics (the compiled path counts its steps in ctr)."""
+        info, ctr = self.info, self.ctr
+        if self.kern is not None:
+            info["steps"] = int(ctr[0])
+            info["rejected_steps"] = int(ctr[1])
+            info["velocity_reversals"] = int(ctr[2])
+        info["wall_time_s"] = time.perf_counter() - self.wall_start
+        info["rhs_evaluations"] = self.plant.evaluations + int(ctr[3])
+
+    def _result(self, status: str) -> SimulationResult:
+        return _result(self.rec, self.plant, self.plant.wall, self.control_rate,
+                       self.events, self.info, status)
+
 
 def _sample_time(k: int, t0: float, Ts: float, n_samples: int, t_end: float) -> float:
     """Time of control sample k [s]; the last one snaps to t_end (as `_k_samples` does)."""
