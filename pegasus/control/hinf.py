@@ -25,6 +25,7 @@ the design model (rad, rad/s, N m, see :func:`reduced_design_model`).
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -874,6 +875,33 @@ def _bisect_gamma_min(plant: HinfPlant, rtol: float) -> float:
     return hi
 
 
+_GAMMA_MIN_CACHE: OrderedDict[tuple[Any, ...], float] = OrderedDict()
+_GAMMA_MIN_CACHE_SIZE = 1024
+
+
+def _gamma_min_cached(plant: HinfPlant, rtol: float) -> float:
+    """`_bisect_gamma_min`, remembered per plant value (the matrices' bytes) and rtol.
+
+    The bisection is ~90 % of a synthesis (~25 feasibility tests, each one or two Riccati
+    solves, ~40 ms for the paper's design); a sweep over parameters that leave the design
+    model alone (noise seeds, beta, initial states, disturbances) repeats it with equal
+    inputs. The result is a float, so a hit returns exactly what the bisection would.
+    """
+    key = (rtol,) + tuple(
+        (m.shape, m.tobytes())
+        for m in (plant.A, plant.B1, plant.B2, plant.C1, plant.D12, plant.C2, plant.D21)
+    )
+    hit = _GAMMA_MIN_CACHE.get(key)
+    if hit is not None:
+        _GAMMA_MIN_CACHE.move_to_end(key)
+        return hit
+    value = _bisect_gamma_min(plant, rtol)
+    _GAMMA_MIN_CACHE[key] = value
+    if len(_GAMMA_MIN_CACHE) > _GAMMA_MIN_CACHE_SIZE:
+        _GAMMA_MIN_CACHE.popitem(last=False)
+    return value
+
+
 def hinf_synthesis(
     plant: HinfPlant,
     gamma: float | None = None,
@@ -887,7 +915,9 @@ def hinf_synthesis(
     Steps: (1) PBH stabilisability of (A, B2) and detectability of (C2, A), rank and
     normalisation conditions (E29, E31); (2) gamma_min by bisection to ``rtol`` relative
     on the DGKF conditions (stabilising X >= 0 of (31), Y >= 0 of the filter Riccati,
-    rho(XY) < gamma^2), every Riccati solution verified (residual, stability, PSD);
+    rho(XY) < gamma^2), every Riccati solution verified (residual, stability, PSD); the
+    value is remembered per plant (by the matrices' values), so that a sweep that leaves
+    the design model unchanged bisects once;
     (3) at the chosen gamma, P = P_eps of (33) and Z = Z_eps of the corrected (34)
     (E33), conditions A1 and A2, and the central controller (35)-(36) (E37).
 
@@ -940,7 +970,7 @@ def hinf_synthesis(
             + ". Design on the (x2, x3) subsystem with reduced_design_model (E32)"
         )
 
-    gamma_min = _bisect_gamma_min(plant, rtol)
+    gamma_min = _gamma_min_cached(plant, rtol)
     if gamma is None:
         g = gamma_factor * gamma_min
     else:
