@@ -150,3 +150,18 @@ def test_closed_loop_generated_matches_generic(pegasus_robot, mode):
     for ea, eb in zip(a.events, b.events, strict=True):
         assert ea.kind == eb.kind and abs(ea.time - eb.time) < 1e-9
     assert a.info["steps"] == b.info["steps"]
+
+
+def test_generation_failure_falls_back_to_the_generic_kernels(pegasus_robot, monkeypatch,
+                                                              caplog):
+    """If the chain cannot be generated or compiled, the run uses the generic kernels (with a
+    warning that says how to fix or silence it) and gives the same result to rounding."""
+    def broken(P):
+        raise OSError("read-only file system")
+
+    monkeypatch.setattr(codegen, "chain_dynamics", broken)
+    with caplog.at_level("WARNING"):
+        a = _paper(pegasus_robot, True, duration=0.2)
+    assert "generic kernels" in caplog.text and "PEGASUS_CACHE_DIR" in caplog.text
+    b = _paper(pegasus_robot, False, duration=0.2)
+    np.testing.assert_array_equal(a.q, b.q)

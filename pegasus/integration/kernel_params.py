@@ -29,11 +29,14 @@ implement (then the "auto" method falls back to "fast").
 
 from __future__ import annotations
 
+import logging
 from typing import Any
 
 import numpy as np
 
 from pegasus.integration.plant import _Plant, _sinusoid_params
+
+logger = logging.getLogger(__name__)
 
 _SIMPLE_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
@@ -129,6 +132,15 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> tuple[Any, ...] | 
     wall[8] = plant.wall is not None
     chain = np.zeros(1, dtype=np.int64)
     if generated:
-        chain[0] = codegen.chain_dynamics(P).address
+        try:
+            chain[0] = codegen.chain_dynamics(P).address
+        except Exception as exc:  # noqa: BLE001 - any failure: the generic kernels still work
+            logger.warning(
+                "generated chain dynamics unavailable (%s: %s); using the generic kernels "
+                "(set PEGASUS_CACHE_DIR to a writable directory, or pass "
+                "IntegratorOptions(generated_dynamics=False) to silence this)",
+                type(exc).__name__, exc,
+            )
+            mi[2] = 0
     return (*P, chain, wall, np.zeros(5))
 
