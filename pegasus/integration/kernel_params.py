@@ -15,13 +15,12 @@ of n joints:
 * w1, w2 (4, n): amplitude, omega, phase, offset of `Sinusoid` disturbances (zeros if none);
 * P[13:24], scratch arrays the kernels overwrite (so that a right-hand side allocates
   nothing): vectors (9, n), placements (2, n, 3, 3) and (2, n, 3), spatial vectors (7, n, 6),
-  small vectors (9, 6), small matrices (3, 6, 6), the tip Jacobian (3, n), spatial matrices
-  (2, n, 6, 6), the sample information (5,), a stage state (3 n,) and small 3x3 matrices
-  (6, 3, 3). One P per simulation:
-  two threads must not share one;
+  small vectors (9, 6), small matrices (2, 6, 6), the tip Jacobian (3, n), spatial matrices
+  (1, n, 6, 6), the sample information (5,), a stage state (3 n,) and small 3x3 matrices
+  (6, 3, 3). One P per simulation: two threads must not share one;
 * P[24:27]: the address (1,) int of the chain function (`pegasus.integration.codegen`; 0
-  when mi[2] is 0), its wall parameters [normal, point, k, c, has wall, dynamics flag] (10,) and a
-  scratch sample information (5,).
+  when mi[2] is 0), its wall parameters [normal, point, k, c, has wall, dynamics flag]
+  (10,) and a scratch sample information (5,).
 
 Returns None when numba is missing or the model or the inputs are outside what the kernels
 implement (then the "auto" method falls back to "fast").
@@ -34,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from pegasus.integration import codegen, kernels
 from pegasus.integration.plant import _Plant, _sinusoid_params
 
 logger = logging.getLogger(__name__)
@@ -115,15 +115,13 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> tuple[Any, ...] | 
         np.zeros((2, n, 3)),
         np.zeros((7, n, 6)),
         np.zeros((9, 6)),
-        np.zeros((3, 6, 6)),
+        np.zeros((2, 6, 6)),
         np.zeros((3, n)),
-        np.zeros((2, n, 6, 6)),
+        np.zeros((1, n, 6, 6)),
         np.zeros(5),
         np.zeros(3 * n),
         np.zeros((6, 3, 3)),
     )
-    from pegasus.integration import codegen, kernels
-
     if not kernels.numba_available():
         return None
     P = (ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP, *workspace)

@@ -13,10 +13,15 @@ Why: a Python-level right-hand side costs ~100 us (Pinocchio calls and small num
 
 How: every function here is also valid (slow) Python; `_compiled()` imports numba on first
 use (never at ``import pegasus``), replaces these module globals by their ``numba.njit(
-cache=True)`` versions (cached on disk next to this module) and keeps the Python ones under
-``name + "_py"`` in `_KERNELS`. The kernels read the plant's parameters from the tuple P that
+cache=True, _nrt=False)`` versions (cached on disk next to this module; no reference
+counting, since nothing here allocates) and keeps the Python ones under ``name + "_py"`` in
+`_KERNELS`. The kernels read the plant's parameters from the tuple P that
 `pegasus.integration.kernel_params._kernel_params` packs (its docstring gives the layout).
-`tests/test_fast_path.py` checks them against pin.aba and the reference integrator.
+When P carries a generated chain function (`pegasus.integration.codegen`, P[2][2] set), the
+right-hand side and the sample information call it by address (`_call_chain`) for the
+kinematics, the wall and the articulated-body algorithm; the recursive kernels below are the
+generic path and the controller's model. `tests/test_fast_path.py` and
+`tests/test_codegen.py` check both against Pinocchio and the reference integrator.
 """
 
 from __future__ import annotations
