@@ -46,6 +46,7 @@ import os
 import sys
 import tempfile
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -53,16 +54,18 @@ import numpy as np
 
 Expr = float | str
 
-_SOURCE_VERSION = "1"
+_SOURCE_VERSION = "1"  # part of the cache key: bump to invalidate every cached chain
 _FUNCTIONS: dict[str, Any] = {}
 
 
 def _is_name(e: str) -> bool:
+    """A variable or an argument element (``t12``, ``q[0]``): no need to name it again."""
     return e.isidentifier() or (e.endswith("]") and e.split("[")[0].isidentifier()
                                 and e.count("[") == 1)
 
 
 def _mul(a: Expr, b: Expr) -> Expr:
+    """A * b, folded: constants multiply now, and 0, 1 and -1 vanish."""
     if isinstance(a, float) and isinstance(b, float):
         return a * b
     if isinstance(a, float):
@@ -79,6 +82,7 @@ def _mul(a: Expr, b: Expr) -> Expr:
 
 
 def _add(*terms: Expr) -> Expr:
+    """The sum of the terms: the constants summed now, zeros dropped."""
     const = 0.0
     sym: list[str] = []
     for t in terms:
@@ -195,41 +199,89 @@ def _force_transform(R: list[list[Expr]], p: Sequence[Expr]) -> list[list[Expr]]
     return X
 
 
-def _source(P: tuple[Any, ...]) -> str:
-    ji, jA, inert, jR, jP = P[0], P[1], P[6], P[11], P[12]
-    mi, fp, anc, mf = P[2], P[3], P[5], P[4]
-    n = ji.shape[0]
-    fj = int(mi[0])
-    e = _Emitter()
-    L = e.lines
-    # forward kinematics: liM_i = (liR, lip); the world placements of the tip's supports
+@dataclass(frozen=True)
+class _Chain:
+    """The model constants of a packed chain (`pegasus.integration.kernel_params`)."""
+
+    parent: list[int]  # parent joint index, -1 for the base
+    revolute: list[bool]  # else prismatic
+    axis: np.ndarray  # (n, 3) joint axes in the joint frame
+    inertia: np.ndarray  # (n, 6, 6) spatial inertias, Pinocchio's [f; n] convention
+    placement_R: np.ndarray  # (n, 3, 3) joint placements in the parent
+    placement_p: np.ndarray  # (n, 3) [m]
+    gravity: np.ndarray  # (3,) [m/s^2]
+    tip_joint: int
+    tip_offset: np.ndarray  # (3,) tip frame origin in its joint [m]
+    supports_tip: list[bool]  # the joints between the base and the tip
+
+    @classmethod
+    def unpack(cls, P: tuple[Any, ...]) -> _Chain:
+        ji = P[0]
+        return cls(
+            parent=[int(j) for j in ji[:, 0]],
+            revolute=[int(k) == 0 for k in ji[:, 1]],
+            axis=P[1], inertia=P[6], placement_R=P[11], placement_p=P[12],
+            gravity=P[4][0:3], tip_joint=int(P[2][0]), tip_offset=P[3],
+            supports_tip=[bool(x) for x in P[5]],
+        )
+
+    @property
+    def n(self) -> int:
+        return len(self.parent)
+
+
+@dataclass
+class _Kinematics:
+    """Expressions of the joint placements: in the parent (liR, lip), in the world for the
+    tip's supports (oR, op), and the tip's world position.
+    """
+
+    liR: list[list[list[Expr]]]
+    lip: list[list[Expr]]
+    oR: dict[int, list[list[Expr]]]
+    op: dict[int, list[Expr]]
+    tip: list[Expr]
+
+
+def _emit_kinematics(e: _Emitter, ch: _Chain) -> _Kinematics:
+    """Forward kinematics (the generic `_k_fk` and `_k_tip`)."""
     liR: list[list[list[Expr]]] = []
     lip: list[list[Expr]] = []
-    for i in range(n):
-        Rp: list[list[Expr]] = [[_const(jR[i, r, c]) for c in range(3)] for r in range(3)]
-        pp: list[Expr] = [_const(jP[i, r]) for r in range(3)]
-        if ji[i, 1] == 0:
-            liR.append(_matmul(e, Rp, _rotation(e, jA[i], i)))
+    for i in range(ch.n):
+        Rp: list[list[Expr]] = [[_const(ch.placement_R[i, r, c]) for c in range(3)]
+                                for r in range(3)]
+        pp: list[Expr] = [_const(ch.placement_p[i, r]) for r in range(3)]
+        if ch.revolute[i]:
+            liR.append(_matmul(e, Rp, _rotation(e, ch.axis[i], i)))
             lip.append(pp)
         else:
             liR.append(Rp)
-            t3 = [_mul(f"q[{i}]", _const(jA[i, m])) for m in range(3)]
+            t3 = [_mul(f"q[{i}]", _const(ch.axis[i, m])) for m in range(3)]
             lip.append(e.vec([_add(pp[r], *[_mul(Rp[r][k], t3[k]) for k in range(3)])
                               for r in range(3)]))
     oR: dict[int, list[list[Expr]]] = {}
     op: dict[int, list[Expr]] = {}
-    for i in range(n):
-        if not anc[i]:
+    for i in range(ch.n):
+        if not ch.supports_tip[i]:
             continue
-        par = int(ji[i, 0])
+        par = ch.parent[i]
         if par < 0:
             oR[i], op[i] = liR[i], lip[i]
         else:
             oR[i] = _matmul(e, oR[par], liR[i])
             op[i] = e.vec([_add(*[_mul(oR[par][r][k], lip[i][k]) for k in range(3)], op[par][r])
                            for r in range(3)])
-    tip = e.vec([_add(*[_mul(oR[fj][r][k], _const(fp[k])) for k in range(3)], op[fj][r])
-                 for r in range(3)])
+    fj = ch.tip_joint
+    tip = e.vec([_add(*[_mul(oR[fj][r][k], _const(ch.tip_offset[k])) for k in range(3)],
+                      op[fj][r]) for r in range(3)])
+    return _Kinematics(liR, lip, oR, op, tip)
+
+
+def _emit_contact(e: _Emitter, ch: _Chain, kin: _Kinematics) -> None:
+    """Gap, wall force and joint torques fc_j = F (J^T n)_j of eq (6) (`_k_contact_u`); the
+    sample information; return here when only the kinematics are asked for.
+    """
+    n, L, tip = ch.n, e.lines, kin.tip
     L.append("nx, ny, nz = wall[0], wall[1], wall[2]")
     L.append(f"g = nx * ({tip[0]} - wall[3]) + ny * ({tip[1]} - wall[4]) "
              f"+ nz * ({tip[2]} - wall[5])")
@@ -237,16 +289,16 @@ def _source(P: tuple[Any, ...]) -> str:
     for j in range(n):
         L.append(f"fc{j} = 0.0")
     L.append("if wall[8] != 0.0 and g < 0.0:")
-    body = _Emitter()
+    body = _Emitter()  # the tip Jacobian only where the tip penetrates
     body.k = e.k
     J: list[list[Expr]] = [[0.0] * n for _ in range(3)]
     for j in range(n):
-        if not anc[j]:
+        if not ch.supports_tip[j]:
             continue
-        w = body.vec([_add(*[_mul(oR[j][r][k], _const(jA[j, k])) for k in range(3)])
+        w = body.vec([_add(*[_mul(kin.oR[j][r][k], _const(ch.axis[j, k])) for k in range(3)])
                       for r in range(3)])
-        if ji[j, 1] == 0:
-            r_ = body.vec([_sub(tip[m], op[j][m]) for m in range(3)])
+        if ch.revolute[j]:
+            r_ = body.vec([_sub(tip[m], kin.op[j][m]) for m in range(3)])
             col = body.vec(_cross(w, r_))
         else:
             col = w
@@ -257,7 +309,7 @@ def _source(P: tuple[Any, ...]) -> str:
     body.lines.append("F = -wall[6] * g - wall[7] * rate")
     body.lines.append("if F > 0.0:")
     for j in range(n):
-        if anc[j]:
+        if ch.supports_tip[j]:
             body.lines.append(f"    fc{j} = F * (nx * {J[0][j]} + ny * {J[1][j]} + nz * {J[2][j]})")
     body.lines.append("else:")
     body.lines.append("    F = 0.0")
@@ -269,20 +321,25 @@ def _source(P: tuple[Any, ...]) -> str:
         L.append(f"info[{2 + m}] = {tip[m]}")
     L.append("if wall[9] == 0.0:")
     L.append("    return")
-    # articulated-body algorithm: first pass (velocities, c_i, bias forces p_i)
+
+
+def _emit_aba(e: _Emitter, ch: _Chain, kin: _Kinematics) -> None:
+    """Featherstone's articulated-body algorithm (`_k_bodies`, `_k_aba`) into a[i]."""
+    n, liR, lip = ch.n, kin.liR, kin.lip
+    # first pass: velocities v_i, velocity-product accelerations c_i, bias forces p_i
     S: list[list[Expr]] = []
     for i in range(n):
-        ax: list[Expr] = [_const(a) for a in jA[i]]
+        ax: list[Expr] = [_const(a) for a in ch.axis[i]]
         zero: list[Expr] = [0.0, 0.0, 0.0]
-        S.append(zero + ax if ji[i, 1] == 0 else ax + zero)
+        S.append(zero + ax if ch.revolute[i] else ax + zero)
     vel: list[list[Expr]] = []
     cb: list[list[Expr]] = []
     pA: list[list[Expr]] = []
     I6: list[list[list[Expr]]] = [
-        [[_const(inert[i, r, c]) for c in range(6)] for r in range(6)] for i in range(n)
+        [[_const(ch.inertia[i, r, c]) for c in range(6)] for r in range(6)] for i in range(n)
     ]
     for i in range(n):
-        par = int(ji[i, 0])
+        par = ch.parent[i]
         vp = _motion_inv(e, liR[i], lip[i], vel[par]) if par >= 0 else [0.0] * 6
         qi = f"v[{i}]"
         sq = [_mul(S[i][c], qi) for c in range(6)]
@@ -308,7 +365,7 @@ def _source(P: tuple[Any, ...]) -> str:
         D[i] = e.dot(S[i], U[i])
         tq = f"(tau[{i}] + fc{i})"
         uu[i] = e.name(_sub(tq, _add(*[_mul(S[i][c], pA[i][c]) for c in range(6)])))
-        par = int(ji[i, 0])
+        par = ch.parent[i]
         if par < 0:
             continue
         di = D[i]
@@ -333,29 +390,40 @@ def _source(P: tuple[Any, ...]) -> str:
         pA[par] = e.vec([_add(pA[par][a], f[a]) for a in range(6)])
     # forward pass: accelerations, gravity as the base acceleration [-g; 0]
     acc: list[list[Expr]] = []
-    a0 = [_const(-mf[0]), _const(-mf[1]), _const(-mf[2]), 0.0, 0.0, 0.0]
+    a0: list[Expr] = [_const(-ch.gravity[0]), _const(-ch.gravity[1]), _const(-ch.gravity[2]),
+                      0.0, 0.0, 0.0]
     for i in range(n):
-        par = int(ji[i, 0])
+        par = ch.parent[i]
         ap = a0 if par < 0 else acc[par]
         mi_ = _motion_inv(e, liR[i], lip[i], ap)
         ai = e.vec([_add(mi_[c], cb[i][c]) for c in range(6)])
         num = e.name(_sub(uu[i], _add(*[_mul(U[i][c], ai[c]) for c in range(6)])))
         qdd = e.name(f"({num} / {D[i]})")
-        L.append(f"a[{i}] = {qdd}")
+        e.lines.append(f"a[{i}] = {qdd}")
         acc.append(e.vec([_add(ai[c], _mul(S[i][c], qdd)) for c in range(6)]))
-    head = [
-        '"""Generated by pegasus.integration.codegen (do not edit): see its docstring."""',
-        "import math",
-        "import numba",
-        "from numba import types",
-        "",
-        "_F = types.CPointer(types.float64)",
-        "",
-        "",
-        "@numba.cfunc(types.void(_F, _F, _F, _F, _F, _F), cache=True, nogil=True)",
-        "def chain_dynamics(q, v, tau, wall, a, info):",
-    ]
-    return "\n".join(head + ["    " + ln for ln in L]) + "\n"
+
+
+_HEADER = [
+    '"""Generated by pegasus.integration.codegen (do not edit): see its docstring."""',
+    "import math",
+    "import numba",
+    "from numba import types",
+    "",
+    "_F = types.CPointer(types.float64)",
+    "",
+    "",
+    "@numba.cfunc(types.void(_F, _F, _F, _F, _F, _F), cache=True, nogil=True)",
+    "def chain_dynamics(q, v, tau, wall, a, info):",
+]
+
+
+def _source(P: tuple[Any, ...]) -> str:
+    ch = _Chain.unpack(P)
+    e = _Emitter()
+    kin = _emit_kinematics(e, ch)
+    _emit_contact(e, ch, kin)
+    _emit_aba(e, ch, kin)
+    return "\n".join(_HEADER + ["    " + ln for ln in e.lines]) + "\n"
 
 
 def cache_dir() -> Path:
