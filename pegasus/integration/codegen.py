@@ -232,8 +232,10 @@ class _Chain:
 
 @dataclass
 class _Kinematics:
-    """Expressions of the joint placements: in the parent (liR, lip), in the world for the
-    tip's supports (oR, op), and the tip's world position.
+    """Expressions of the joint placements and of the tip.
+
+    In the parent (liR, lip), in the world for the tip's supports (oR, op), and the tip's
+    world position.
     """
 
     liR: list[list[list[Expr]]]
@@ -278,8 +280,9 @@ def _emit_kinematics(e: _Emitter, ch: _Chain) -> _Kinematics:
 
 
 def _emit_contact(e: _Emitter, ch: _Chain, kin: _Kinematics) -> None:
-    """Gap, wall force and joint torques fc_j = F (J^T n)_j of eq (6) (`_k_contact_u`); the
-    sample information; return here when only the kinematics are asked for.
+    """Gap, wall force and joint torques fc_j = F (J^T n)_j of eq (6) (`_k_contact_u`).
+
+    Then the sample information, and a return when only the kinematics are asked for.
     """
     n, L, tip = ch.n, e.lines, kin.tip
     L.append("nx, ny, nz = wall[0], wall[1], wall[2]")
