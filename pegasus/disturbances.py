@@ -12,7 +12,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from pegasus.errors import ParameterError
 
@@ -67,6 +67,13 @@ class Sinusoid:
         """Value at time t [s], shape (n,)."""
         return np.asarray(
             self.amplitude * np.sin(self.omega * t + self.phase) + self.offset  # type: ignore[operator]
+        )
+
+    def sample(self, ts: ArrayLike) -> FloatArray:
+        """Values at the times ts [s], shape (len(ts), n): ``[self(t) for t in ts]`` at once."""
+        t = np.asarray(ts, dtype=float)[:, None]
+        return np.asarray(
+            self.amplitude * np.sin(self.omega * t + self.phase) + self.offset
         )
 
 

@@ -173,6 +173,15 @@ def dissipated_energy(
     return float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(tt)))
 
 
+def _at_samples(signal: Any, ts: np.ndarray, n: int) -> np.ndarray:
+    """A signal's values at the times ts, shape (len(ts), n); zeros for None."""
+    if not signal:
+        return np.zeros((len(ts), n))
+    if hasattr(signal, "sample"):  # `Sinusoid`: all times at once
+        return np.asarray(signal.sample(ts), dtype=float).reshape(len(ts), -1)
+    return np.array([np.asarray(signal(t)) for t in ts])
+
+
 def empirical_l2_gain(
     result: SimulationResult,
     q_d: np.ndarray,
@@ -205,13 +214,8 @@ def empirical_l2_gain(
     keep = np.ones(len(ts), dtype=bool) if t_from is None else ts >= t_from - 1e-12
     if keep.sum() == 0:
         return None
-    n = result.q.shape[1]
-    w1 = np.array([np.asarray(torque_disturbance(t)) for t in ts]) if torque_disturbance else (
-        np.zeros((len(ts), n))
-    )
-    w0 = np.array([np.asarray(sensor_noise(t)) for t in ts]) if sensor_noise else (
-        np.zeros((len(ts), n))
-    )
+    w1 = _at_samples(torque_disturbance, ts, result.q.shape[1])
+    w0 = _at_samples(sensor_noise, ts, result.q.shape[1])
     z2 = np.sum(u[keep] ** 2) + rho**2 * np.sum(x2[keep] ** 2)
     w2 = np.sum(w0[keep] ** 2) + np.sum(w1[keep] ** 2)
     if w2 <= 0:

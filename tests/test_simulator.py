@@ -236,3 +236,12 @@ def test_controller_with_wrong_torque_shape(pegasus_robot):
     """A controller returning the wrong shape names the expected one."""
     with pytest.raises(ShapeError, match=r"expected \(3,\)"):
         simulate(pegasus_robot, q0=[0, 0.5, 0.5], duration=0.01, controller=lambda m: [0.0])
+
+
+def test_sinusoid_sample_equals_calls():
+    """`Sinusoid.sample` (used by the metrics) is the per-time call, vectorised: equal bits."""
+    ts = np.arange(0.0, 10.0005, 1e-3)
+    for s in (pegasus.paper_torque_disturbance(),
+              pegasus.Sinusoid(amplitude=(0.3, 0.1), omega=(2.0, 7.0), phase=0.2,
+                               offset=(0.01, 0.0))):
+        np.testing.assert_array_equal(s.sample(ts), np.array([s(t) for t in ts]))

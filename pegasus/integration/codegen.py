@@ -55,7 +55,7 @@ import numpy as np
 Expr = float | str
 
 _SOURCE_VERSION = "1"  # part of the cache key: bump to invalidate every cached chain
-_FUNCTIONS: dict[str, Any] = {}
+_FUNCTIONS: dict[str | bytes, Any] = {}  # by source hash and by model constants
 
 
 def _is_name(e: str) -> bool:
@@ -455,12 +455,32 @@ def _write_source(d: Path, key: str, src: str) -> Path:
     return path
 
 
+def _model_key(P: tuple[Any, ...]) -> bytes:
+    """A digest of every model constant the generated source depends on (shapes included)."""
+    h = hashlib.sha256()
+    for a in (P[0], P[1], P[6], P[11], P[12], P[2][0:1], P[3], P[5], P[4][0:3]):
+        arr = np.ascontiguousarray(a)
+        h.update(f"{arr.dtype.str}{arr.shape}".encode())
+        h.update(arr.tobytes())
+    return h.digest()
+
+
 def chain_dynamics(P: tuple[Any, ...]) -> Any:
-    """The compiled ``cfunc`` of the chain packed in P (generated, cached by source hash)."""
+    """The compiled ``cfunc`` of the chain packed in P (generated, cached by source hash).
+
+    In one process a chain already seen (equal model constants) costs a dictionary lookup;
+    otherwise the source is generated (~4 ms for the Pegasus arm) and loaded from the disk
+    cache, or compiled there on first use.
+    """
+    model_key = _model_key(P)
+    fn = _FUNCTIONS.get(model_key)
+    if fn is not None:
+        return fn
     src = _source(P)
     key = hashlib.sha256((_SOURCE_VERSION + src).encode()).hexdigest()[:20]
     fn = _FUNCTIONS.get(key)
     if fn is not None:
+        _FUNCTIONS[model_key] = fn
         return fn
     try:
         path = _write_source(cache_dir() / "chains", key, src)
@@ -474,4 +494,5 @@ def chain_dynamics(P: tuple[Any, ...]) -> Any:
     spec.loader.exec_module(mod)
     fn = mod.chain_dynamics
     _FUNCTIONS[key] = fn
+    _FUNCTIONS[model_key] = fn
     return fn
