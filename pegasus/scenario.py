@@ -12,6 +12,7 @@ docs/paper-notes.md.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import sys
 import time
@@ -366,11 +367,17 @@ def _toml_value(v: Any) -> str:
     raise ScenarioError(f"cannot write {v!r} to TOML")
 
 
+@functools.cache
+def _section_fields(cls: type) -> tuple[dict[str, Any], dict[str, str]]:
+    """The type hints of a section's dataclass and its TOML keys -> field names (once)."""
+    hints = typing.get_type_hints(cls)
+    return hints, {_toml_key(f.name): f.name for f in dataclasses.fields(cls)}
+
+
 def _parse_section(cls: type, value: Any, where: str) -> Any:
     if not isinstance(value, dict):
         raise ScenarioError(f"{where} must be a table of keys, got {type(value).__name__}")
-    hints = typing.get_type_hints(cls)
-    fields = {_toml_key(f.name): f.name for f in dataclasses.fields(cls)}
+    hints, fields = _section_fields(cls)
     kwargs = {}
     for key, raw in value.items():
         if key not in fields:
