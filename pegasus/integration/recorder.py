@@ -19,15 +19,49 @@ from pegasus.integration.plant import _Plant
 FloatArray = NDArray[np.float64]
 
 
-class _Recorder:
-    """Per-row lists, appended during the run and stacked once at its end."""
+class _Column:
+    """One result column: rows appended one by one or in blocks, stacked once.
+
+    Single rows wait in a list and become one block when a block arrives or at the end, so
+    the rows keep their order and a long compiled run (blocks of up to 4096 rows) is one
+    concatenation instead of a stack of thousands of small arrays.
+    """
 
     def __init__(self) -> None:
-        self.rows: dict[str, list[Any]] = {
-            k: [] for k in ("t", "q", "v", "z", "tau", "F", "gap", "tip", "sample")
+        self.blocks: list[np.ndarray] = []
+        self.pending: list[Any] = []
+
+    def append(self, row: Any) -> None:
+        self.pending.append(row)
+
+    def extend(self, block: np.ndarray) -> None:
+        self._flush()
+        self.blocks.append(block)
+
+    def _flush(self) -> None:
+        if self.pending:
+            self.blocks.append(np.array(self.pending))
+            self.pending = []
+
+    def stack(self, dtype: type, width: int | None) -> np.ndarray:
+        """All rows, shape (N,) or (N, width)."""
+        self._flush()
+        shape = (-1,) if width is None else (-1, width)
+        if not self.blocks:
+            return np.zeros((0,) if width is None else (0, width), dtype=dtype)
+        return np.concatenate([np.asarray(b, dtype=dtype).reshape(shape) for b in self.blocks])
+
+
+class _Recorder:
+    """Result columns, appended during the run and stacked once at its end."""
+
+    def __init__(self) -> None:
+        self.rows: dict[str, _Column] = {
+            k: _Column() for k in ("t", "y", "tau", "F", "gap", "tip", "sample")
         }
-        self.tele: dict[str, list[Any]] = {}
-        self.tele_rows: list[FloatArray] = []
+        self.tele: dict[str, list[Any]] = {}  # Python controllers: values per sample
+        self.tele_t = _Column()
+        self.tele_rows = _Column()  # compiled controller: packed rows (4 n + 1,)
 
     def add(
         self,
@@ -41,7 +75,7 @@ class _Recorder:
         n = plant.n
         r = self.rows
         r["t"].append(t)
-        r["q"].append(y.copy())  # the whole state; split in `result`
+        r["y"].append(y.copy())  # the whole state; split in `columns`
         r["tau"].append(tau.copy())
         if sample_info is None:
             q, v = y[:n], y[n : 2 * n]
@@ -63,23 +97,23 @@ class _Recorder:
         Times (K,), states (K, 3n), torques (K, n), [gap, force, tip] (K, 5).
         """
         r = self.rows
-        r["t"].extend(t.tolist())
-        r["q"].extend(Y.copy())
+        r["t"].extend(t.copy())
+        r["y"].extend(Y.copy())
         r["tau"].extend(tau.copy())
-        r["gap"].extend(sample_info[:, 0].tolist())
-        r["F"].extend(sample_info[:, 1].tolist())
+        r["gap"].extend(sample_info[:, 0].copy())
+        r["F"].extend(sample_info[:, 1].copy())
         r["tip"].extend(sample_info[:, 2:5].copy())
-        r["sample"].extend([True] * len(t))
+        r["sample"].extend(np.ones(len(t), dtype=bool))
 
     def add_telemetry_rows(self, t: FloatArray, rows: FloatArray) -> None:
         """`add_telemetry_row` in bulk: times (K,), rows (K, 4 n + 1)."""
-        self.tele.setdefault("t", []).extend(t.tolist())
+        self.tele_t.extend(t.copy())
         self.tele_rows.extend(rows.copy())
 
     def add_telemetry(self, t: float, values: dict[str, FloatArray]) -> None:
         if not values:
             return
-        self.tele.setdefault("t", []).append(t)
+        self.tele_t.append(t)
         for k, val in values.items():
             self.tele.setdefault(k, []).append(np.array(val, dtype=float, copy=True))
 
@@ -87,40 +121,36 @@ class _Recorder:
         """Telemetry of the compiled controller: [s, u_inf, x3_hat, x4_hat, F] (4 n + 1,)."""
         self.add_telemetry_rows(np.array([t]), row[None, :])
 
-    def _split_telemetry_rows(self, n: int) -> None:
-        if not self.tele_rows:
-            return
-        from pegasus.integration.controller_params import split_telemetry
+    def _telemetry(self, n: int) -> dict[str, Any]:
+        tele: dict[str, Any] = {}
+        ts = self.tele_t.stack(float, None)
+        if len(ts):
+            tele["t"] = ts
+        rows = self.tele_rows.stack(float, 4 * n + 1)
+        if len(rows):
+            from pegasus.integration.controller_params import split_telemetry
 
-        for key, col in split_telemetry(np.array(self.tele_rows, dtype=float), n).items():
-            self.tele[key] = list(col)
-        self.tele_rows = []
-
-    def columns(self, n: int) -> dict[str, Any]:
-        """The rows as the time-major arrays of `SimulationResult` (n joints)."""
-        r = self.rows
-        N = len(r["t"])
-        self._split_telemetry_rows(n)
-
-        def stack(key: str, width: int) -> FloatArray:
-            return np.array(r[key], dtype=float).reshape(N, width)
-
-        Y = stack("q", 3 * n)
-        tele = {}
+            tele.update(split_telemetry(rows, n))
         for k, vals in self.tele.items():
             try:
                 tele[k] = np.array(vals, dtype=float)
             except ValueError:  # ragged telemetry: keep as object array
                 tele[k] = np.array(vals, dtype=object)
+        return tele
+
+    def columns(self, n: int) -> dict[str, Any]:
+        """The rows as the time-major arrays of `SimulationResult` (n joints)."""
+        r = self.rows
+        Y = r["y"].stack(float, 3 * n)
         return {
-            "t": np.array(r["t"], dtype=float),
+            "t": r["t"].stack(float, None),
             "q": Y[:, :n].copy(),
             "v": Y[:, n : 2 * n].copy(),
             "friction_state": Y[:, 2 * n :].copy(),
-            "tau": stack("tau", n),
-            "contact_force": np.array(r["F"], dtype=float),
-            "gap": np.array(r["gap"], dtype=float),
-            "tip_position": stack("tip", 3),
-            "is_sample": np.array(r["sample"], dtype=bool),
-            "telemetry": tele,
+            "tau": r["tau"].stack(float, n),
+            "contact_force": r["F"].stack(float, None),
+            "gap": r["gap"].stack(float, None),
+            "tip_position": r["tip"].stack(float, 3),
+            "is_sample": r["sample"].stack(bool, None),
+            "telemetry": self._telemetry(n),
         }
