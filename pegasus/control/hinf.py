@@ -25,6 +25,7 @@ the design model (rad, rad/s, N m, see :func:`reduced_design_model`).
 from __future__ import annotations
 
 import math
+import threading
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -877,6 +878,7 @@ def _bisect_gamma_min(plant: HinfPlant, rtol: float) -> float:
 
 _GAMMA_MIN_CACHE: OrderedDict[tuple[Any, ...], float] = OrderedDict()
 _GAMMA_MIN_CACHE_SIZE = 1024
+_GAMMA_MIN_LOCK = threading.Lock()
 
 
 def _gamma_min_cached(plant: HinfPlant, rtol: float) -> float:
@@ -891,14 +893,16 @@ def _gamma_min_cached(plant: HinfPlant, rtol: float) -> float:
         (m.shape, m.tobytes())
         for m in (plant.A, plant.B1, plant.B2, plant.C1, plant.D12, plant.C2, plant.D21)
     )
-    hit = _GAMMA_MIN_CACHE.get(key)
-    if hit is not None:
-        _GAMMA_MIN_CACHE.move_to_end(key)
-        return hit
+    with _GAMMA_MIN_LOCK:  # dask workers may synthesise in threads
+        hit = _GAMMA_MIN_CACHE.get(key)
+        if hit is not None:
+            _GAMMA_MIN_CACHE.move_to_end(key)
+            return hit
     value = _bisect_gamma_min(plant, rtol)
-    _GAMMA_MIN_CACHE[key] = value
-    if len(_GAMMA_MIN_CACHE) > _GAMMA_MIN_CACHE_SIZE:
-        _GAMMA_MIN_CACHE.popitem(last=False)
+    with _GAMMA_MIN_LOCK:
+        _GAMMA_MIN_CACHE[key] = value
+        while len(_GAMMA_MIN_CACHE) > _GAMMA_MIN_CACHE_SIZE:
+            _GAMMA_MIN_CACHE.popitem(last=False)
     return value
 
 
