@@ -45,6 +45,7 @@ import importlib.util
 import os
 import sys
 import tempfile
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,6 +57,7 @@ Expr = float | str
 
 _SOURCE_VERSION = "1"  # part of the cache key: bump to invalidate every cached chain
 _FUNCTIONS: dict[str | bytes, Any] = {}  # by source hash and by model constants
+_LOCK = threading.Lock()
 
 
 def _is_name(e: str) -> bool:
@@ -473,6 +475,14 @@ def chain_dynamics(P: tuple[Any, ...]) -> Any:
     cache, or compiled there on first use.
     """
     model_key = _model_key(P)
+    fn = _FUNCTIONS.get(model_key)
+    if fn is not None:
+        return fn
+    with _LOCK:  # threads (dask workers) compile a chain once
+        return _chain_dynamics_locked(P, model_key)
+
+
+def _chain_dynamics_locked(P: tuple[Any, ...], model_key: bytes) -> Any:
     fn = _FUNCTIONS.get(model_key)
     if fn is not None:
         return fn
