@@ -940,6 +940,15 @@ def numba_available() -> bool:
     return True
 
 
+def _no_nrt() -> dict[str, bool]:
+    """``{"_nrt": False}`` where numba has that (private, long-standing) option, else {}.
+
+    Without it the kernels are the same code with reference counting: correct, ~2x slower.
+    """
+    cpu = importlib.import_module("numba.core.cpu")
+    return {"_nrt": False} if hasattr(getattr(cpu, "CPUTargetOptions", None), "_nrt") else {}
+
+
 def _compiled() -> dict[str, Any]:
     """The numba-compiled kernels (compiled once, cached on disk by numba).
 
@@ -959,7 +968,7 @@ def _compiled() -> dict[str, Any]:
             _KERNELS[name + "_py"] = g[name]
         for name in _KERNEL_NAMES:
             opts = {"inline": "always"} if name in _INLINE else {}
-            g[name] = numba.njit(cache=True, nogil=True, _nrt=False, **opts)(g[name])
+            g[name] = numba.njit(cache=True, nogil=True, **_no_nrt(), **opts)(g[name])
         for name in _KERNEL_NAMES:
             _KERNELS[name] = g[name]
     return _KERNELS
