@@ -1,14 +1,20 @@
 """(f) H-infinity synthesis time and (g) `import pegasus` / CLI --help times (medians of 5).
 
-Run: python benchmarks/bench_startup.py
+Run: python benchmarks/bench_startup.py [--cold]
+
+--cold also times the 10 s paper run in new processes (one each, not medians): right after an
+install (a copy of the package with no numba or chain caches: numba compiles everything),
+then with those caches (imports and cache loads included), then the pure-Python "fast" path.
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -22,6 +28,32 @@ def _median_cmd(cmd: list[str], repeat: int = 5) -> float:
         subprocess.run(cmd, check=False, capture_output=True)
         ts.append(time.perf_counter() - t)
     return statistics.median(ts)
+
+
+_COLD_RUN = (
+    "import time, sys; t = time.perf_counter(); import pegasus; "
+    "from pegasus.scenario import paper_scenario, run_scenario; "
+    "run_scenario(paper_scenario(), options=pegasus.IntegratorOptions(method=sys.argv[1])); "
+    "print(time.perf_counter() - t)"
+)
+
+
+def _cold() -> None:
+    import pegasus
+
+    with tempfile.TemporaryDirectory() as d:
+        root = Path(d)
+        shutil.copytree(Path(pegasus.__file__).parent, root / "pegasus",
+                        ignore=shutil.ignore_patterns("__pycache__"))
+        env = dict(os.environ, PYTHONPATH=str(root), PEGASUS_CACHE_DIR=str(root / "cache"))
+
+        def once(method: str) -> float:
+            out = subprocess.run([sys.executable, "-c", _COLD_RUN, method], env=env, cwd=root,
+                                 check=True, capture_output=True, text=True).stdout
+            return float(out.strip().splitlines()[-1])
+
+        print(f"(g) 10 s paper run in a new process: first after install {once('auto'):.2f} s, "
+              f"with the caches {once('auto'):.2f} s, pure Python ('fast') {once('fast'):.2f} s")
 
 
 def main() -> None:
@@ -45,7 +77,8 @@ def main() -> None:
         t = time.perf_counter()
         hinf_synthesis(plant)  # the same design again (a sweep that leaves it alone)
         hits.append(time.perf_counter() - t)
-    print("command: python benchmarks/bench_startup.py")
+    cold = " --cold" if "--cold" in sys.argv else ""
+    print(f"command: python benchmarks/bench_startup.py{cold}")
     print(f"(f) hinf_synthesis median {statistics.median(ts):.4f} s "
           f"(same design again, gamma_min remembered: {statistics.median(hits):.4f} s)")
     print(f"(g) import pegasus median "
@@ -53,6 +86,8 @@ def main() -> None:
     exe = shutil.which("pegasus") or str(Path(sys.executable).with_name("pegasus"))
     for sub in ("model", "simulate"):
         print(f"(g) pegasus {sub} --help median {_median_cmd([exe, sub, '--help']):.3f} s")
+    if "--cold" in sys.argv[1:]:
+        _cold()
 
 
 if __name__ == "__main__":
