@@ -1,5 +1,6 @@
 """The generated chain dynamics (`pegasus.integration.codegen`) against Pinocchio and against
-the generic compiled kernels.
+the generic compiled kernels, on the shipped robots and on a chain with skewed axes, rotated
+placements and full inertia tensors (the general branches of the generator).
 
 Tolerances: the generated code evaluates the same equations as Pinocchio's `aba` and frame
 kinematics with the model constants folded, i.e. in a different summation order; over random
@@ -33,8 +34,59 @@ def _ptr(a: np.ndarray):
     return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
 
-def _robots(pegasus_robot, slider_urdf):
+# A 4-joint chain that exercises what the shipped robots do not: revolute and prismatic axes
+# along no coordinate axis, rotated joint placements (rpy) and full inertia tensors.
+SKEWED_URDF = """<?xml version="1.0"?>
+<robot name="skewed">
+  <link name="base"/>
+  <joint name="j1" type="revolute">
+    <parent link="base"/><child link="l1"/>
+    <origin xyz="0.05 -0.02 0.1" rpy="0.3 -0.2 0.5"/>
+    <axis xyz="0 0.6 0.8"/><limit lower="-3" upper="3" effort="50" velocity="10"/>
+  </joint>
+  <link name="l1"><inertial><origin xyz="0.1 0.02 -0.01" rpy="0.1 0.2 0.3"/><mass value="1.3"/>
+    <inertia ixx="0.02" ixy="0.001" ixz="-0.002" iyy="0.03" iyz="0.0015" izz="0.025"/>
+  </inertial></link>
+  <joint name="j2" type="prismatic">
+    <parent link="l1"/><child link="l2"/>
+    <origin xyz="0.2 0.01 0" rpy="-0.4 0.1 0"/>
+    <axis xyz="0.48 0.6 0.64"/><limit lower="-1" upper="1" effort="50" velocity="10"/>
+  </joint>
+  <link name="l2"><inertial><origin xyz="0.05 0 0.03"/><mass value="0.8"/>
+    <inertia ixx="0.004" ixy="0.0002" ixz="0" iyy="0.005" iyz="-0.0003" izz="0.006"/>
+  </inertial></link>
+  <joint name="j3" type="revolute">
+    <parent link="l2"/><child link="l3"/>
+    <origin xyz="0.15 0 0.02" rpy="0 0.7 -0.3"/>
+    <axis xyz="-1 0 0"/><limit lower="-3" upper="3" effort="50" velocity="10"/>
+  </joint>
+  <link name="l3"><inertial><origin xyz="0.12 0.01 0"/><mass value="0.5"/>
+    <inertia ixx="0.001" ixy="0" ixz="0.0001" iyy="0.003" iyz="0" izz="0.003"/>
+  </inertial></link>
+  <joint name="j4" type="revolute">
+    <parent link="l3"/><child link="l4"/>
+    <origin xyz="0.2 0 0" rpy="0.2 0 0"/>
+    <axis xyz="0.8 0 -0.6"/><limit lower="-3" upper="3" effort="50" velocity="10"/>
+  </joint>
+  <link name="l4"><inertial><origin xyz="0.05 0 0"/><mass value="0.3"/>
+    <inertia ixx="0.0005" ixy="0" ixz="0" iyy="0.0008" iyz="0" izz="0.0008"/>
+  </inertial></link>
+  <joint name="tip_joint" type="fixed">
+    <parent link="l4"/><child link="tip"/><origin xyz="0.1 0.02 -0.01"/>
+  </joint>
+  <link name="tip"/>
+</robot>
+"""
+
+
+def _robots(pegasus_robot, slider_urdf, tmp_path=None):
+    skewed = None
+    if tmp_path is not None:
+        path = tmp_path / "skewed.urdf"
+        path.write_text(SKEWED_URDF)
+        skewed = pegasus.RobotModel.from_urdf(path, "tip")
     return {
+        "skewed": skewed,
         "pegasus": pegasus_robot,
         "ur5": pegasus.RobotModel.from_example_robot_data("ur5", "tool0"),
         "panda": pegasus.RobotModel.from_example_robot_data(
@@ -45,10 +97,10 @@ def _robots(pegasus_robot, slider_urdf):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["pegasus", "ur5", "panda", "slider"])
-def test_generated_chain_matches_pinocchio(pegasus_robot, slider_urdf, rng, name):
+@pytest.mark.parametrize("name", ["pegasus", "ur5", "panda", "slider", "skewed"])
+def test_generated_chain_matches_pinocchio(pegasus_robot, slider_urdf, rng, tmp_path, name):
     """Accelerations (pin.aba with the wall's J^T n F), gap, force and tip position."""
-    robot = _robots(pegasus_robot, slider_urdf)[name]
+    robot = _robots(pegasus_robot, slider_urdf, tmp_path)[name]
     m, d, n = robot.model, robot.model.createData(), robot.n
     qs = rng.uniform(-1.0, 1.0, (60, n)) + pin.neutral(m)
     xs = []
