@@ -115,6 +115,8 @@ def test_generated_chain_matches_pinocchio(pegasus_robot, slider_urdf, rng, tmp_
     assert P is not None and P[2][2] == 1
     fn = codegen.chain_dynamics(P)
     assert P[24][0] == fn.address != 0
+    Pk = _kernel_params(plant, generated=False)
+    kern = K._compiled()
     wl = P[25].copy()
     fid = plant.fid
     n_contact = 0
@@ -135,6 +137,14 @@ def test_generated_chain_matches_pinocchio(pegasus_robot, slider_urdf, rng, tmp_
             n_contact += F > 0
         a_ref = pin.aba(m, d, q, v, tau + tc)
         np.testing.assert_allclose(a, a_ref, rtol=ACC_RTOL, atol=ACC_RTOL * np.abs(a_ref).max())
+        # the generic recursive kernels on the same state (the path without generated code)
+        a_k, tau_k = np.zeros(n), tau.copy()
+        kern["_k_fk"](Pk, q)
+        g_k, F_k = kern["_k_contact_u"](Pk, q, v, tau_k)
+        kern["_k_aba"](Pk, q, v, tau_k, a_k)
+        np.testing.assert_allclose(a_k, a_ref, rtol=ACC_RTOL,
+                                   atol=ACC_RTOL * np.abs(a_ref).max())
+        assert g_k == pytest.approx(g, abs=POS_ATOL) and F_k == pytest.approx(F, abs=1e-9)
         np.testing.assert_allclose(info[2:5], tip, atol=POS_ATOL, rtol=0)
         assert info[0] == pytest.approx(g, abs=POS_ATOL)
         assert info[1] == pytest.approx(F, rel=1e-9, abs=1e-9)
