@@ -587,13 +587,25 @@ class _Run:
         return self.ynew_ev.copy(), err_s, self.fnew_ev.copy()
 
     def _interval_compiled(self, t_next: float) -> None:
-        """The right-hand side at the sample, then the interval in the kernels."""
-        assert self.kern is not None
-        if self.opts.max_wall_time is not None:
+        """The right-hand side at the sample, then the interval in the kernels.
+
+        One kernel call (`_k_interval`) when nothing happens in the interval.
+        """
+        kern, opts = self.kern, self.opts
+        assert kern is not None
+        if opts.max_wall_time is not None:
             self._check_state(self.t, self.y)
-        self.kern["_k_rhs"](self.P, self.t, self.y, self.tau, self.f0)
-        self.ctr[3] += 1
-        self._finish_interval_compiled(t_next, None)
+        status, self.t, self.h, g_end, h_c, mg, t_bad = kern["_k_interval"](
+            self.P, self.t, self.y, self.f0, self.h, self.h_max, t_next, self.tau,
+            opts.rtol, opts.atol, opts.max_speed, self.in_contact, self.max_gap_since_release,
+            self.ctr, self._max_evals_left(), self.ws, self.slice_steps, self.sinfo,
+        )
+        if not self.in_contact:
+            self.max_gap_since_release = mg
+        if status == _ST_DONE:  # the sample information is already at t_next
+            self.t = t_next
+            return
+        self._finish_interval_compiled(t_next, (status, g_end, h_c, t_bad))
 
     def _max_evals_left(self) -> int:
         if self.opts.max_rhs_evaluations is None:

@@ -835,6 +835,24 @@ def _k_advance(P: Any, t: float, y: Any, f0: Any, h: float, h_max: float, t_next
     return _ST_DONE, t, h, 0.0, h, max_gap, t
 
 
+def _k_interval(P: Any, t: float, y: Any, f0: Any, h: float, h_max: float, t_next: float,
+                tau: Any, rtol: float, atol: float, max_speed: float, in_contact: bool,
+                max_gap: float, ctr: Any, max_evals: int, ws: Any, max_steps: int,
+                sinfo: Any) -> Any:
+    """One control interval for a controller in Python, in one call instead of three.
+
+    The right-hand side at the sample into f0, `_k_advance`, and when that is done the sample
+    information at the interval's end into sinfo. Returns what `_k_advance` returns.
+    """
+    _k_rhs(P, t, y, tau, f0)
+    ctr[3] += 1
+    res = _k_advance(P, t, y, f0, h, h_max, t_next, tau, rtol, atol, max_speed, in_contact,
+                     max_gap, ctr, max_evals, ws, max_steps)
+    if res[0] == _ST_DONE:
+        _k_sample_info(P, y, sinfo)
+    return res
+
+
 def _k_samples(P: Any, Pc: Any, C: Any, cs: Any, y: Any, f0: Any, sinfo: Any, tau: Any,
                tele: Any, qm: Any, t0: float, Ts: float, k: int, n_samples: int, t_end: float,
                h: float, h_max: float, rtol: float, atol: float, max_speed: float,
@@ -918,7 +936,8 @@ _KERNEL_NAMES = (
     "_k_rot", "_k_fk", "_k_tip",
     "_k_tip_jacobian", "_k_contact_u", "_k_bodies", "_k_aba", "_k_nle", "_k_crba", "_k_sign",
     "_k_smc", "_k_rhs", "_k_sample_info",
-    "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_samples", "_k_check",
+    "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_interval", "_k_samples",
+    "_k_check",
 )
 _KERNELS: dict[str, Any] = {}
 _INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_force_act", "_k_motion_inv",
