@@ -1,7 +1,7 @@
 """(b) The paper's scenario: wall time, real-time factor, RHS evaluations, events.
 
 Run: python benchmarks/bench_scenario.py [--method auto|compiled|fast|reference]
-     [--mode output|full] [--duration 10] [--repeat 5]
+     [--mode output|full] [--duration 10] [--repeat 5] [--rtol 1e-8 --atol 1e-10]
 """
 
 from __future__ import annotations
@@ -24,17 +24,20 @@ def main() -> None:
     ap.add_argument("--mode", default="output")
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--rtol", type=float, default=1e-8)
+    ap.add_argument("--atol", type=float, default=1e-10)
     a = ap.parse_args()
-    scenario.run(a.mode, 0.01, options=IntegratorOptions(method=a.method))  # warm-up / JIT
+    opts = IntegratorOptions(method=a.method, rtol=a.rtol, atol=a.atol)
+    scenario.run(a.mode, 0.01, options=opts)  # warm-up / JIT
     walls, res = [], None
     for _ in range(a.repeat):
         t = time.perf_counter()
-        res = scenario.run(a.mode, a.duration, options=IntegratorOptions(method=a.method))
+        res = scenario.run(a.mode, a.duration, options=opts)
         walls.append(time.perf_counter() - t)
     assert res is not None
     w = statistics.median(walls)
     print(f"command: python benchmarks/bench_scenario.py --method {a.method} --mode {a.mode} "
-          f"--duration {a.duration} --repeat {a.repeat}")
+          f"--duration {a.duration} --repeat {a.repeat} --rtol {a.rtol:g} --atol {a.atol:g}")
     print(f"method={res.info['method']} mode={a.mode} duration={a.duration} s")
     print(f"wall time median {w:.3f} s (runs {[round(x, 3) for x in walls]})")
     print(f"real-time factor {a.duration / w:.2f}x")
