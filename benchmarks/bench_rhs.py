@@ -49,11 +49,11 @@ def main() -> None:
 
     @numba.njit
     def loop_generated(P, q, v, tau, acc, calls):  # type: ignore[no-untyped-def]
-        addr, wl, info = P[24][0], P[25], P[26]
-        wl[9] = 1.0
+        addr, mode, info = P[24][0], P[25], P[21]
+        mode[0] = 1.0
         for _ in range(calls):
             q[0] += 1e-12
-            call_chain(addr, q, v, tau, wl, acc, info)
+            call_chain(addr, q, v, tau, P[4], mode, acc, info)
 
     robots = {
         "pegasus": pegasus.load_pegasus(),

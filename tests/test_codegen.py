@@ -18,11 +18,12 @@ import pinocchio as pin
 import pytest
 
 import pegasus
-from pegasus import DahlFriction, IntegratorOptions, Wall, simulate
+from pegasus import IntegratorOptions, Wall
 from pegasus.integration import codegen
 from pegasus.integration import kernels as K
 from pegasus.integration.kernel_params import _kernel_params
 from pegasus.integration.plant import _Plant
+from pegasus.scenario import paper_scenario, run_scenario
 
 pytestmark = pytest.mark.skipif(not K.numba_available(), reason="numba not installed")
 
@@ -117,15 +118,15 @@ def test_generated_chain_matches_pinocchio(pegasus_robot, slider_urdf, rng, tmp_
     assert P[24][0] == fn.address != 0
     Pk = _kernel_params(plant, generated=False)
     kern = K._compiled()
-    wl = P[25].copy()
+    mf, mode = P[4], np.zeros(1)
     fid = plant.fid
     n_contact = 0
     for q in qs:
         v = rng.uniform(-2.0, 2.0, n)
         tau = rng.normal(size=n)
         a, info = np.zeros(n), np.zeros(5)
-        wl[9] = 1.0
-        fn.ctypes(_ptr(q), _ptr(v), _ptr(tau), _ptr(wl), _ptr(a), _ptr(info))
+        mode[0] = 1.0
+        fn.ctypes(_ptr(q), _ptr(v), _ptr(tau), _ptr(mf), _ptr(mode), _ptr(a), _ptr(info))
         pin.framesForwardKinematics(m, d, q)
         tip = d.oMf[fid].translation.copy()
         g = float(np.dot(wall.normal, tip - np.asarray(wall.point)))
@@ -150,8 +151,8 @@ def test_generated_chain_matches_pinocchio(pegasus_robot, slider_urdf, rng, tmp_
         assert info[1] == pytest.approx(F, rel=1e-9, abs=1e-9)
         # kinematics only: the same sample information, accelerations untouched
         a2, info2 = np.full(n, 7.0), np.zeros(5)
-        wl[9] = 0.0
-        fn.ctypes(_ptr(q), _ptr(v), _ptr(tau), _ptr(wl), _ptr(a2), _ptr(info2))
+        mode[0] = 0.0
+        fn.ctypes(_ptr(q), _ptr(v), _ptr(tau), _ptr(mf), _ptr(mode), _ptr(a2), _ptr(info2))
         assert np.all(a2 == 7.0) and np.array_equal(info, info2)
     assert n_contact >= 5  # the contact branch was exercised
 
@@ -179,31 +180,17 @@ def test_generated_chain_cached_on_disk(pegasus_robot, tmp_path, monkeypatch):
     assert _kernel_params(plant)[24][0] == 0  # the generic kernels: no chain function
 
 
-def _paper(robot, generated, mode="output", duration=0.5):
-    from pegasus.control.hinf import hinf_synthesis, reduced_design_model
-    from pegasus.control.reference import pegasus_desired_configuration
-    from pegasus.control.sliding_mode import SlidingModeController, SlidingModeGains
-    from pegasus.observer.hinf_observer import HinfObserver
-
-    wall = Wall.paper(0.45, 1000.0)
-    qd = pegasus_desired_configuration(25.0, wall)
-    fr = DahlFriction((0.05, 0.05, 0.02), (10.0, 10.0, 5.0), (0.1, 0.1, 0.05))
-    g = SlidingModeGains.table2()
-    syn = hinf_synthesis(
-        reduced_design_model(g.nu, g.mu, np.linalg.inv(robot.mass_matrix(qd)), 100.0))
-    ctrl = SlidingModeController(robot, qd, g, wall=wall, friction=fr, mode=mode,
-                                 attenuator=HinfObserver(syn, qd, 1e-3))
-    return simulate(robot, q0=np.radians([22.5, 45, 45]), duration=duration, wall=wall,
-                    friction=fr, controller=ctrl, control_rate=1000.0,
-                    torque_disturbance=pegasus.paper_torque_disturbance(),
-                    options=IntegratorOptions(method="compiled", generated_dynamics=generated))
+def _paper(generated, mode="output", duration=0.5):
+    """The bundled paper scenario through the compiled path, generated dynamics on or off."""
+    opts = IntegratorOptions(method="compiled", generated_dynamics=generated)
+    return run_scenario(paper_scenario(), mode=mode, duration=duration, options=opts).result
 
 
 @pytest.mark.parametrize("mode", ["output", "full"])
-def test_closed_loop_generated_matches_generic(pegasus_robot, mode):
+def test_closed_loop_generated_matches_generic(mode):
     """The paper's loop through the contact: generated vs generic kernels (1e-9, same steps)."""
-    a = _paper(pegasus_robot, True, mode)
-    b = _paper(pegasus_robot, False, mode)
+    a = _paper(True, mode)
+    b = _paper(False, mode)
     assert len(a.onsets) == len(b.onsets) >= 1
     np.testing.assert_allclose(a.t, b.t, atol=1e-9, rtol=0)
     for name in ("q", "v", "friction_state", "tau"):
@@ -214,8 +201,7 @@ def test_closed_loop_generated_matches_generic(pegasus_robot, mode):
     assert a.info["steps"] == b.info["steps"]
 
 
-def test_generation_failure_falls_back_to_the_generic_kernels(pegasus_robot, monkeypatch,
-                                                              caplog):
+def test_generation_failure_falls_back_to_the_generic_kernels(monkeypatch, caplog):
     """If the chain cannot be generated or compiled, the run uses the generic kernels (with a
     warning that says how to fix or silence it) and gives the same result to rounding."""
     def broken(P):
@@ -223,7 +209,7 @@ def test_generation_failure_falls_back_to_the_generic_kernels(pegasus_robot, mon
 
     monkeypatch.setattr(codegen, "chain_dynamics", broken)
     with caplog.at_level("WARNING"):
-        a = _paper(pegasus_robot, True, duration=0.2)
+        a = _paper(True, duration=0.2)
     assert "generic kernels" in caplog.text and "PEGASUS_CACHE_DIR" in caplog.text
-    b = _paper(pegasus_robot, False, duration=0.2)
+    b = _paper(False, duration=0.2)
     np.testing.assert_array_equal(a.q, b.q)

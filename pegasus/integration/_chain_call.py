@@ -1,8 +1,8 @@
 """Calling a generated chain function by its address from numba code (imports numba).
 
-`call_chain(addr, q, v, tau, wall, a, info)` calls the C function at ``addr`` (the
+`call_chain(addr, q, v, tau, mf, mode, a, info)` calls the C function at ``addr`` (the
 ``cfunc.address`` of `pegasus.integration.codegen.chain_dynamics`) with the data pointers of
-six float64 arrays. An address is an int64 in the packed parameters, so that the kernels are
+seven float64 arrays. An address is an int64 in the packed parameters, so that the kernels are
 compiled (and cached) once for every robot, and a call from Python costs no more than with
 plain arrays (a first-class function value in the tuple costs ~200 us per call to type).
 """
@@ -17,9 +17,9 @@ from numba.core.extending import intrinsic
 
 
 @intrinsic
-def call_chain(typingctx: Any, addr: Any, q: Any, v: Any, tau: Any, wall: Any, a: Any,
-               info: Any) -> Any:
-    arrays = (q, v, tau, wall, a, info)
+def call_chain(typingctx: Any, addr: Any, q: Any, v: Any, tau: Any, mf: Any, mode: Any,
+               a: Any, info: Any) -> Any:
+    arrays = (q, v, tau, mf, mode, a, info)
     if not isinstance(addr, types.Integer) or not all(
         isinstance(x, types.Array) and x.dtype == types.float64 for x in arrays
     ):
@@ -28,7 +28,7 @@ def call_chain(typingctx: Any, addr: Any, q: Any, v: Any, tau: Any, wall: Any, a
 
     def codegen(context: Any, builder: Any, signature: Any, args: Any) -> None:
         dptr = ir.DoubleType().as_pointer()
-        fnty = ir.FunctionType(ir.VoidType(), [dptr] * 6)
+        fnty = ir.FunctionType(ir.VoidType(), [dptr] * len(arrays))
         fn = builder.inttoptr(args[0], fnty.as_pointer())
         ptrs = [
             context.make_array(ty)(context, builder, value).data

@@ -3,13 +3,15 @@
 The code is generated for one robot's chain and compiled by numba.
 
 What: `chain_dynamics(P)` returns a numba ``cfunc`` of signature
-``void(q*, v*, tau*, wall*, a*, info*)`` for the chain packed in P
+``void(q*, v*, tau*, mf*, mode*, a*, info*)`` for the chain packed in P
 (`pegasus.integration.kernel_params`), all arrays float64 in URDF coordinates and SI units:
 
 * q, v, tau (n,): joint positions [rad or m], velocities, torques [N m or N] (the torque that
   drives the joints before the wall: motors, friction and disturbances);
-* wall (10,): normal (3), point on the wall [m] (3), stiffness k [N/m], damping c [N s/m],
-  has-wall flag, dynamics flag (0: kinematics only);
+* mf (11,): the packed model parameters (P[4]): gravity, wall normal, point on the wall [m],
+  stiffness k [N/m], damping c [N s/m]; without a wall the normal is zero, so the gap is 0
+  and there is no force;
+* mode (1,): 1 for the dynamics, 0 for the kinematics only (``a`` untouched);
 * a (n,): joint accelerations (written only when the dynamics flag is set);
 * info (5,): gap [m], wall force [N] (eq. 6), tip position in the world [m] (3).
 
@@ -287,13 +289,13 @@ def _emit_contact(e: _Emitter, ch: _Chain, kin: _Kinematics) -> None:
     Then the sample information, and a return when only the kinematics are asked for.
     """
     n, L, tip = ch.n, e.lines, kin.tip
-    L.append("nx, ny, nz = wall[0], wall[1], wall[2]")
-    L.append(f"g = nx * ({tip[0]} - wall[3]) + ny * ({tip[1]} - wall[4]) "
-             f"+ nz * ({tip[2]} - wall[5])")
+    L.append("nx, ny, nz = mf[3], mf[4], mf[5]")
+    L.append(f"g = nx * ({tip[0]} - mf[6]) + ny * ({tip[1]} - mf[7]) "
+             f"+ nz * ({tip[2]} - mf[8])")
     L.append("F = 0.0")
     for j in range(n):
         L.append(f"fc{j} = 0.0")
-    L.append("if wall[8] != 0.0 and g < 0.0:")
+    L.append("if g < 0.0:")
     body = _Emitter()  # the tip Jacobian only where the tip penetrates
     body.k = e.k
     J: list[list[Expr]] = [[0.0] * n for _ in range(3)]
@@ -311,7 +313,7 @@ def _emit_contact(e: _Emitter, ch: _Chain, kin: _Kinematics) -> None:
             J[m][j] = col[m]
     jv = [body.dot(J[m], [f"v[{j}]" for j in range(n)]) for m in range(3)]
     body.lines.append(f"rate = nx * {jv[0]} + ny * {jv[1]} + nz * {jv[2]}")
-    body.lines.append("F = -wall[6] * g - wall[7] * rate")
+    body.lines.append("F = -mf[9] * g - mf[10] * rate")
     body.lines.append("if F > 0.0:")
     for j in range(n):
         if ch.supports_tip[j]:
@@ -324,7 +326,7 @@ def _emit_contact(e: _Emitter, ch: _Chain, kin: _Kinematics) -> None:
     L.append("info[1] = F")
     for m in range(3):
         L.append(f"info[{2 + m}] = {tip[m]}")
-    L.append("if wall[9] == 0.0:")
+    L.append("if mode[0] == 0.0:")
     L.append("    return")
 
 
@@ -417,12 +419,13 @@ _HEADER = [
     "_F = types.CPointer(types.float64)",
     "",
     "",
-    "@numba.cfunc(types.void(_F, _F, _F, _F, _F, _F), cache=True, nogil=True)",
-    "def chain_dynamics(q, v, tau, wall, a, info):",
+    "@numba.cfunc(types.void(_F, _F, _F, _F, _F, _F, _F), cache=True, nogil=True)",
+    "def chain_dynamics(q, v, tau, mf, mode, a, info):",
 ]
 
 
-def _source(P: tuple[Any, ...]) -> str:
+def chain_source(P: tuple[Any, ...]) -> str:
+    """The generated source of `chain_dynamics` for the chain packed in P."""
     ch = _Chain.unpack(P)
     e = _Emitter()
     kin = _emit_kinematics(e, ch)
@@ -438,11 +441,6 @@ def cache_dir() -> Path:
         return Path(env)
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(base) / "pegasus"
-
-
-def chain_source(P: tuple[Any, ...]) -> str:
-    """The generated source of `chain_dynamics` for the chain packed in P."""
-    return _source(P)
 
 
 def _write_source(d: Path, key: str, src: str) -> Path:
@@ -486,7 +484,7 @@ def _chain_dynamics_locked(P: tuple[Any, ...], model_key: bytes) -> Any:
     fn = _FUNCTIONS.get(model_key)
     if fn is not None:
         return fn
-    src = _source(P)
+    src = chain_source(P)
     key = hashlib.sha256((_SOURCE_VERSION + src).encode()).hexdigest()[:20]
     fn = _FUNCTIONS.get(key)
     if fn is not None:

@@ -18,9 +18,8 @@ of n joints:
   small vectors (9, 6), small matrices (2, 6, 6), the tip Jacobian (3, n), spatial matrices
   (1, n, 6, 6), the sample information (5,), a stage state (3 n,) and small 3x3 matrices
   (6, 3, 3). One P per simulation: two threads must not share one;
-* P[24:27]: the address (1,) int of the chain function (`pegasus.integration.codegen`; 0
-  when mi[2] is 0), its wall parameters [normal, point, k, c, has wall, dynamics flag]
-  (10,) and a scratch sample information (5,).
+* P[24:26]: the address (1,) int of the chain function (`pegasus.integration.codegen`; 0
+  when mi[2] is 0) and its mode (1,) (1: dynamics, 0: kinematics only).
 
 Returns None when numba is missing or the model or the inputs are outside what the kernels
 implement (then the "auto" method falls back to "fast").
@@ -125,9 +124,6 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> tuple[Any, ...] | 
     if not kernels.numba_available():
         return None
     P = (ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP, *workspace)
-    wall = np.zeros(10)
-    wall[0:8] = mf[3:11]
-    wall[8] = plant.wall is not None
     chain = np.zeros(1, dtype=np.int64)
     if generated:
         try:
@@ -140,5 +136,5 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> tuple[Any, ...] | 
                 type(exc).__name__, exc,
             )
             mi[2] = 0
-    return (*P, chain, wall, np.zeros(5))
+    return (*P, chain, np.zeros(1))
 

@@ -633,9 +633,9 @@ def _k_rhs(P: Any, t: float, y: Any, tau: Any, out: Any) -> None:
         _mv_into(Tm[2], tm, tauu)
     if mi[2] != 0:
         # the chain's generated kinematics, contact and ABA (`pegasus.integration.codegen`)
-        wl = P[25]
-        wl[9] = 1.0
-        _call_chain(P[24][0], qu, vu, tauu, wl, au, P[26])
+        mode = P[25]
+        mode[0] = 1.0
+        _call_chain(P[24][0], qu, vu, tauu, P[4], mode, au, P[21])  # info: scratch here
     else:
         _k_fk(P, qu)
         if mi[1] != 0:
@@ -665,20 +665,18 @@ def _k_sample_info(P: Any, y: Any, out: Any) -> None:
         _mv_into(Tm[0], y[0:n], qu)
         _mv_into(Tm[0], y[n : 2 * n], vu)
     if mi[2] != 0:
-        wl = P[25]
-        wl[9] = 0.0
-        _call_chain(P[24][0], qu, vu, tc, wl, wv[4], out)
-        if mi[1] == 0:
-            out[0] = math.inf
-            out[1] = 0.0
-        return
-    _k_fk(P, qu)
-    for m in range(n):
-        tc[m] = 0.0
-    g, F = _k_contact_u(P, qu, vu, tc)
+        mode = P[25]
+        mode[0] = 0.0
+        _call_chain(P[24][0], qu, vu, tc, P[4], mode, wv[4], out)
+        g, F = out[0], out[1]
+    else:
+        _k_fk(P, qu)
+        for m in range(n):
+            tc[m] = 0.0
+        g, F = _k_contact_u(P, qu, vu, tc)
+        _k_tip(P, out[2:5])
     out[0] = g if mi[1] != 0 else math.inf
     out[1] = F if mi[1] != 0 else 0.0
-    _k_tip(P, out[2:5])
 
 
 def _k_gap(P: Any, y: Any) -> float:
@@ -863,10 +861,11 @@ def _k_samples(P: Any, Pc: Any, C: Any, cs: Any, y: Any, f0: Any, sinfo: Any, ta
 
     Per sample the same sequence as the Python loop of `simulate`: measure (q + w0 from
     ``noise[k]``), the law (`_k_smc`) into ``tau``, a record row (t, y, tau, sample info,
-    telemetry) into the ``out_*`` arrays, the right-hand side at the sample into f0, the
-    interval (`_k_advance`), the sample information at its end. It returns to Python, which
-    does the rest, when an interval needs it (a wall crossing to locate, a step-count slice,
-    a failure: the status of `_k_advance` with k the interval's sample), when the torque is
+    telemetry) into the ``out_*`` arrays, then the interval (`_k_interval`: the right-hand
+    side at the sample, `_k_advance`, the sample information at its end). It returns to
+    Python, which does the rest, when an interval needs it (a wall crossing to locate, a
+    step-count slice, a failure: the status of `_k_advance` with k the interval's sample),
+    when the torque is
     not finite (_ST_TORQUE, not recorded), after ``max_steps`` steps at a sample boundary or
     with the output arrays full (_ST_PAUSE, resume at k), or at the end (_ST_ALL_SAMPLES).
 
@@ -902,18 +901,15 @@ def _k_samples(P: Any, Pc: Any, C: Any, cs: Any, y: Any, f0: Any, sinfo: Any, ta
         t_next = min(t0 + (k + 1) * Ts, t_end)
         if t_next <= t + 1e-15:
             return _ST_ALL_SAMPLES, k, t, h, 0.0, h, max_gap, t, rows
-        _k_rhs(P, t, y, tau, f0)
-        ctr[3] += 1
-        status, t, h, g_end, h_c, mg, t_bad = _k_advance(
+        status, t, h, g_end, h_c, mg, t_bad = _k_interval(
             P, t, y, f0, h, h_max, t_next, tau, rtol, atol, max_speed, in_contact, max_gap,
-            ctr, max_evals, ws, max_steps,
+            ctr, max_evals, ws, max_steps, sinfo,
         )
         if not in_contact:
             max_gap = mg
         if status != _ST_DONE:
             return status, k, t, h, g_end, h_c, max_gap, t_bad, rows
         t = t_next
-        _k_sample_info(P, y, sinfo)
         k += 1
     return _ST_ALL_SAMPLES, k, t, h, 0.0, h, max_gap, t, rows
 
@@ -945,7 +941,8 @@ _INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_force_act", "_k_moti
            "_k_base_acceleration", "_k_rot", "_k_tip")
 
 
-def _call_chain(addr: int, q: Any, v: Any, tau: Any, wall: Any, a: Any, info: Any) -> None:
+def _call_chain(addr: int, q: Any, v: Any, tau: Any, mf: Any, mode: Any, a: Any,
+                info: Any) -> None:
     """Call the generated chain function at addr (`_compiled` puts numba's intrinsic here)."""
     raise RuntimeError("generated chain dynamics need the compiled kernels")
 
