@@ -3,13 +3,15 @@
 The screenshot is taken after 5 s of virtual time: the 0.6 s clip has played and stays on its
 last frame. The test classifies pixels by hue and checks that the Pegasus links' URDF colours
 (link1 blue, link2 orange) and the wall's purple are on screen, each near where the camera
-projects that body at the last frame. Chromium is required: without it the test fails and
-says how to install it (CI's .ci/run installs it).
+projects that body at the last frame. Without Chromium the test skips with the install command, except in CI (the
+``CI`` environment variable set to a true value, as ``.ci/run`` does), where a missing
+browser is a failure.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import shutil
 import subprocess
 import tempfile
@@ -29,16 +31,27 @@ HUES = {
 }
 
 
+INSTALL_HINT = "apt-get install -y chromium"
+_TRUE = {"1", "true", "yes", "on"}
+
+
+def in_ci() -> bool:
+    """Whether the ``CI`` environment variable holds a true value (1, true, yes, on)."""
+    return os.environ.get("CI", "").strip().lower() in _TRUE
+
+
 def _chromium() -> str:
     for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
         exe = shutil.which(name)
         if exe:
             return exe
-    pytest.fail(
+    msg = (
         "Chromium is not installed: the browser test needs it. Install it with "
-        "`apt-get update && apt-get install -y chromium` (CI's .ci/run does this).",
-        pytrace=False,
+        f"`apt-get update && {INSTALL_HINT}` (CI's .ci/run does this)."
     )
+    if in_ci():
+        pytest.fail(msg + " CI is set, so a missing browser is a failure.", pytrace=False)
+    pytest.skip(msg)
 
 
 def _screenshot(html, png) -> None:
@@ -133,3 +146,15 @@ def test_exported_html_renders_arm_and_wall(tmp_path):
         dist = float(np.linalg.norm(centroid - expected))
         assert dist < 80.0, f"{name} drawn at {centroid}, expected near {expected}: {report}"
         print(f"{name}: {count} px, centroid {centroid.round(1)}, expected {expected.round(1)}")
+
+
+@pytest.mark.parametrize("ci, outcome", [("", "skipped"), ("0", "skipped"), ("true", "failed")])
+def test_missing_chromium_skips_outside_ci(monkeypatch, ci, outcome):
+    """Without a browser on PATH: a skip naming the install command, or a failure in CI."""
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    monkeypatch.setenv("CI", ci)
+    with pytest.raises(BaseException) as info:
+        _chromium()
+    kind = {pytest.skip.Exception: "skipped", pytest.fail.Exception: "failed"}
+    assert kind[type(info.value)] == outcome
+    assert INSTALL_HINT in str(info.value)
