@@ -13,7 +13,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from pegasus.errors import OptionalDependencyMissing, ParameterError, PegasusError
+from pegasus.errors import ParameterError, PegasusError
 
 
 def add_commands(subparsers: Any) -> None:
@@ -138,31 +138,17 @@ def cmd_heatmap(args: argparse.Namespace) -> int:
                 f"{args.table!r} has no column {col!r}; columns: {', '.join(rows[0])}"
             )
     grid, xs, ys = heatmap_grid(rows, args.x, args.y, args.metric)
-    try:
-        import matplotlib
+    from pegasus.viz.figures import plot_heatmap
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise OptionalDependencyMissing(
-            "heatmap needs matplotlib: pip install 'pegasus[viz]'"
-        ) from None
-    import numpy as np
-
-    fig, ax = plt.subplots(figsize=(1.2 + 0.9 * len(xs), 1.2 + 0.6 * len(ys)), dpi=120)
-    arr = np.array(grid, dtype=float)
-    im = ax.imshow(arr, origin="lower", aspect="auto", cmap="viridis")
-    ax.set_xticks(range(len(xs)), [f"{x:g}" if isinstance(x, float) else str(x) for x in xs])
-    ax.set_yticks(range(len(ys)), [f"{y:g}" if isinstance(y, float) else str(y) for y in ys])
-    ax.set_xlabel(args.x)
-    ax.set_ylabel(args.y)
-    for (i, j), v in np.ndenumerate(arr):
-        if math.isfinite(v):
-            ax.text(j, i, f"{v:.3g}", ha="center", va="center", color="w", fontsize=8)
-    fig.colorbar(im, ax=ax, label=args.metric + " (mean over other fields)")
-    fig.tight_layout()
-    fig.savefig(args.out)
-    plt.close(fig)
+    plot_heatmap(
+        grid,
+        xs,
+        ys,
+        x_label=args.x,
+        y_label=args.y,
+        metric_label=args.metric + " (mean over other fields)",
+        path=args.out,
+    )
     print(f"{args.metric} over {args.x} x {args.y} ({len(rows)} rows) -> {args.out}")
     return 0
 
