@@ -77,10 +77,10 @@ def _screenshot(html, png) -> None:
     assert png.exists(), f"chromium wrote no screenshot (rc {out.returncode}): {out.stderr[-2000:]}"
 
 
-def _project(points, cam):
-    """Pixel coordinates of world points seen by meshcat's camera at ``cam`` aiming at 0."""
+def _project(points, cam, target):
+    """Pixel coordinates of world points seen by meshcat's camera at ``cam`` aiming at target."""
     cam = np.asarray(cam, dtype=float)
-    f = -cam / np.linalg.norm(cam)
+    f = (target - cam) / np.linalg.norm(target - cam)
     r = np.cross(f, [0.0, 0.0, 1.0])
     r /= np.linalg.norm(r)
     u = np.cross(r, f)
@@ -120,7 +120,7 @@ def test_exported_html_renders_arm_and_wall(tmp_path):
     # where each body should be: the camera the export used and the last frame's placements
     rv = ResultViewer(result)
     try:
-        cam = rv.set_camera()
+        framing = rv.set_camera()
         wall_centre = rv.wall_center
         visual = rv.visual_model
     finally:
@@ -139,7 +139,7 @@ def test_exported_html_renders_arm_and_wall(tmp_path):
         mask = (hue >= lo) & (hue <= hi) & (sat > 0.35) & (val > 0.2)
         count = int(mask.sum())
         ys, xs = np.nonzero(mask)
-        expected = _project(centres[name], cam)[0]
+        expected = _project(centres[name], framing.position, framing.target)[0]
         report.append((name, count, expected.tolist()))
         assert count > 300, f"too few pixels of {name}: {report}"
         centroid = np.array([xs.mean(), ys.mean()])
