@@ -127,11 +127,16 @@ def test_spring_shrinks_by_penetration_at_max_force(fall_result):
     np.testing.assert_allclose(s.position + 0.5 * s.length * n, fr.tip[i], atol=1e-12)
     far = s.position - 0.5 * s.length * n
     assert fall_result.wall.gap(far) == pytest.approx(-rest, abs=1e-12)
-    # arrow: along +n from the tip, 5 mm/N, hidden without force
-    a = hit["arrow_shaft"]
-    assert a.visible and a.length == pytest.approx(0.005 * fr.force[i])
+    # arrow: 5 mm/N in all, along +n, behind the wall, its apex at the spring's anchor
+    a, hd = hit["arrow_shaft"], hit["arrow_head"]
+    assert a.visible and hd.visible
+    assert a.length + hd.length == pytest.approx(0.005 * fr.force[i], abs=1e-12)
     np.testing.assert_allclose(a.axis, n, atol=1e-12)
-    np.testing.assert_allclose(a.position - 0.5 * a.length * n, fr.tip[i], atol=1e-12)
+    tail = a.position - 0.5 * a.length * n
+    apex = hd.position + 0.5 * hd.length * n
+    np.testing.assert_allclose(apex, far, atol=1e-12)
+    assert fall_result.wall.gap(tail) == pytest.approx(-rest - 0.005 * fr.force[i], abs=1e-12)
+    assert fall_result.wall.gap(apex) <= -rest + 1e-12  # nothing of the arrow on the free side
     assert not free["arrow_shaft"].visible and not free["arrow_head"].visible
     # the matrix is a proper rotation times the length scale along local y
     M = s.matrix()
@@ -183,31 +188,138 @@ def test_export_works_for_ur5(tmp_path):
     assert path.stat().st_size < 15e6
 
 
+def _by_label(fig):
+    return {ax.get_label(): ax for ax in fig.axes}
+
+
 def test_plot_result_png(fall_result, tmp_path):
+    """n = 3 joints: 3 joint panels, force, zoom, error, one note for s; 4 compare panels."""
     from pegasus.viz.figures import plot_result
 
     res = dataclasses.replace(fall_result, metadata={"q_d": [0.0, 0.5, 0.9], "force_ref_N": 10.0})
     out = tmp_path / "fig.png"
     fig = plot_result(res, out)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert len(fig.axes) == 6
-    ylabels = [ax.get_ylabel() for ax in fig.axes]
-    assert ylabels[:3] == ["q1 [deg]", "q2 [deg]", "q3 [deg]"]
-    assert "contact force [N]" in ylabels
+    axes = _by_label(fig)
+    assert set(axes) == {"q1", "q2", "q3", "force", "impact zoom", "joint error", "s"}
+    assert [axes[f"q{j}"].get_ylabel() for j in (1, 2, 3)] == ["q1 [deg]", "q2 [deg]", "q3 [deg]"]
+    assert axes["force"].get_ylabel() == "contact force [N]"
     # q_d comes from the metadata, in degrees
-    ref = [ln for ln in fig.axes[1].get_lines() if ln.get_label() == "q2,d"][0]
+    ref = [ln for ln in axes["q2"].get_lines() if ln.get_label() == "q2,d"][0]
     assert ref.get_ydata()[0] == pytest.approx(np.degrees(0.5))
     # the zoom marks the onset and the release
-    zoom = fig.axes[4]
+    zoom = axes["impact zoom"]
     labels = {ln.get_label() for ln in zoom.get_lines()}
     assert {"onset", "release"} <= labels
     assert zoom.get_xlim()[0] < fall_result.onsets[0].time < zoom.get_xlim()[1]
-    texts = " ".join(t.get_text() for t in fig.axes[5].texts)
-    assert "absent" in texts
+    assert "absent" in " ".join(t.get_text() for t in axes["s"].texts)
+    assert "controller not named" in fig.get_suptitle()
     fig2 = plot_result(res, comparison={"zero torque": res, "again": fall_result})
-    assert len(fig2.axes) == 8
-    legend = [t.get_text() for t in fig2.axes[6].get_legend().get_texts()]
+    axes2 = _by_label(fig2)
+    legend = [t.get_text() for t in axes2["compare legend"].get_legend().get_texts()]
     assert any("1 rebound" in t for t in legend)
+    # the legend sits in its own panel, so no data axes carries one
+    for name in ("compare force", "compare tip", "compare force zoom", "compare tip zoom"):
+        assert axes2[name].get_legend() is None
+    # the zoom row spans the impacts of every run, and not the whole run
+    lo, hi = axes2["compare force zoom"].get_xlim()
+    assert lo < fall_result.onsets[0].time < hi and hi - lo < 0.9 * fall_result.duration
+
+
+def test_joint_error_panel_shows_the_steady_error(fall_result):
+    """The joint-error panel's top line per bin is the largest |q - q_d| in that bin [deg]."""
+    from pegasus.viz.figures import plot_result
+    from pegasus.viz.figures_run import ERROR_BINS, binned_max, joint_errors_deg
+
+    q_d = np.array([0.0, 0.5, 0.9])
+    fig = plot_result(fall_result, q_d=q_d)
+    ax = _by_label(fig)["joint error"]
+    assert ax.get_yscale() == "log" and len(ax.patches) == 3
+    err = joint_errors_deg(fall_result, q_d)
+    edges, peak = binned_max(fall_result.t, err, ERROR_BINS)
+    assert len(edges) == ERROR_BINS + 1
+    # every sample is under its bin's maximum and the overall maxima agree
+    np.testing.assert_allclose(np.nanmax(peak, axis=0), err.max(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(err[-1], np.abs(np.degrees(fall_result.q[-1] - q_d)), rtol=1e-12)
+
+
+@pytest.mark.parametrize("n", [2, 6, 7])
+def test_plot_result_lays_out_n_joints(n):
+    """A robot with n joints gets n joint panels q1..qn and n sliding-variable panels."""
+    from pegasus.viz.figures import plot_result
+
+    t = np.linspace(0.0, 1.0, 201)
+    q = np.outer(np.cos(t), np.arange(1, n + 1) * 0.1)
+    robot = _FakeRobot(n)
+    res = _fake_result(robot, t, q, telemetry={"t": t[::10], "s": np.ones((len(t[::10]), n))})
+    fig = plot_result(res, q_d=np.zeros(n), force_ref=5.0, controller="smc-hinf", mode="full")
+    axes = _by_label(fig)
+    assert sorted(k for k in axes if k.startswith("q")) == sorted(f"q{j}" for j in range(1, n + 1))
+    assert sorted(k for k in axes if k.startswith("s")) == sorted(f"s{j}" for j in range(1, n + 1))
+    # one axes per s_i: each holds one line, so no component hides another
+    assert all(len(axes[f"s{j}"].get_lines()) == 1 for j in range(1, n + 1))
+    assert "smc-hinf, full state" in fig.get_suptitle()
+    # q_d and F_d given as keywords are drawn for a raw result without metadata
+    qd_line = [ln for ln in axes["q1"].get_lines() if ln.get_label() == "q1,d"]
+    assert qd_line and qd_line[0].get_ydata()[0] == 0.0
+    assert any(ln.get_label() == "F_d = 5 N" for ln in axes["force"].get_lines())
+
+
+def test_plot_result_rejects_bad_q_d_and_force(fall_result):
+    from pegasus.errors import ParameterError
+    from pegasus.viz.figures import plot_result
+
+    with pytest.raises(ResultError, match="3 joints"):
+        plot_result(fall_result, q_d=[0.0, 1.0])
+    with pytest.raises(ParameterError, match="finite"):
+        plot_result(fall_result, force_ref=float("nan"))
+
+
+def test_figure_shows_itself_as_png(fall_result):
+    """The returned figure has _repr_png_, so it displays as an image when it ends a cell."""
+    from pegasus.viz.figures import plot_result
+
+    png = plot_result(fall_result)._repr_png_()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_heatmap_colour_bar_label_inside_the_figure(tmp_path):
+    """The colour bar's label (long, as the CLI writes it) lies inside the saved figure."""
+    from pegasus.viz.figures import plot_heatmap
+
+    label = "rebounds (mean over other fields)"
+    fig = plot_heatmap([[0.0, 1.0], [2.0, 3.0]], [0.5, 1.0], [10, 20], x_label="beta",
+                       y_label="reference.force_N", metric_label=label, path=tmp_path / "h.png")
+    assert (tmp_path / "h.png").stat().st_size > 0
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    box = fig.bbox
+    cbar_ax = [ax for ax in fig.axes if ax.get_ylabel().replace("\n", " ") == label][0]
+    ext = cbar_ax.yaxis.label.get_window_extent(renderer)
+    assert box.x0 <= ext.x0 and ext.x1 <= box.x1 and box.y0 <= ext.y0 and ext.y1 <= box.y1
+
+
+class _FakeRobot:
+    """The few attributes plot_result reads from a robot with n joints."""
+
+    def __init__(self, n):
+        self.name = f"fake{n}"
+        self.joint_names = [f"joint_{j}" for j in range(n)]
+
+
+def _fake_result(robot, t, q, telemetry):
+    from pegasus.simulator import SimulationResult
+
+    N, n = q.shape
+    return SimulationResult(
+        robot=robot, wall=None, control_rate=1000.0, t=t, q=q, v=np.zeros_like(q),
+        friction_state=np.zeros_like(q), tau=np.zeros_like(q), contact_force=np.zeros(N),
+        gap=np.ones(N), tip_position=np.zeros((N, 3)), is_sample=np.ones(N, dtype=bool),
+        events=[], telemetry=telemetry,
+    )
 
 
 def test_sliding_variable_from_telemetry(fall_result):
