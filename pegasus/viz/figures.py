@@ -182,6 +182,9 @@ def plot_result(
         legend_ax = fig.add_subplot(gs[r : r + 2, 2])
         legend_ax.set_label("compare legend")
         plot_comparison(axes, comparison, force_ref=fd, legend_ax=legend_ax)
-    fig.suptitle(figure_title(result, controller=controller, mode=mode))
+    title = figure_title(result, controller=controller, mode=mode)
+    if comparison:
+        title += f"; bottom rows: {len(comparison)} runs compared"
+    fig.suptitle(title)
     save_png(fig, path, dpi)
     return fig

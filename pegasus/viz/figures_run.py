@@ -213,7 +213,7 @@ def plot_joint_error(ax: Any, result: SimulationResult, *, q_d: ArrayLike | None
     err = np.maximum(joint_errors_deg(result, qd), ERROR_FLOOR_DEG)
     edges, peak = binned_max(np.asarray(result.t, dtype=float), err, ERROR_BINS)
     for j in range(err.shape[1]):
-        ax.stairs(peak[:, j], edges, color=f"C{j}", lw=0.9, label=f"q{j + 1}")
+        ax.stairs(peak[:, j], edges, baseline=None, color=f"C{j}", lw=0.9, label=f"q{j + 1}")
     ax.set_yscale("log")
     ax.set_ylabel("max |q - q_d| per bin [deg]")
     ax.grid(True, which="major", alpha=0.3)
