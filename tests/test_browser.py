@@ -3,9 +3,9 @@
 The screenshot is taken after 5 s of virtual time: the 0.6 s clip has played and stays on its
 last frame. The test classifies pixels by hue and checks that the Pegasus links' URDF colours
 (link1 blue, link2 orange) and the wall's purple are on screen, each near where the camera
-projects that body at the last frame. Without Chromium the test skips with the install command, except in CI (the
-``CI`` environment variable set to a true value, as ``.ci/run`` does), where a missing
-browser is a failure.
+projects that body at the last frame. Without Chromium the test skips with the install
+command, except in CI (the ``CI`` environment variable set to a true value, as ``.ci/run``
+does), where a missing browser is a failure.
 """
 
 from __future__ import annotations

@@ -49,7 +49,7 @@ def figure_class() -> Any:
 
 @functools.cache
 def _png_figure(base: Any) -> Any:
-    class PegasusFigure(base):  # type: ignore[misc, valid-type]
+    class PegasusFigure(base):
         """A matplotlib Figure that IPython and Jupyter display as a PNG."""
 
         def _repr_png_(self) -> bytes:

@@ -70,7 +70,9 @@ def plot_heatmap(
     ax.set_ylabel(y_label)
     for (i, j), v in np.ndenumerate(arr):
         if math.isfinite(v):
-            ax.text(j, i, f"{v:.3g}", ha="center", va="center", color="w", fontsize=8)
+            light = im.norm(v) > 0.6  # viridis is light at the top: dark text there
+            ax.text(j, i, f"{v:.3g}", ha="center", va="center", color="k" if light else "w",
+                    fontsize=8)
     cbar = fig.colorbar(im, ax=ax)
     # a vertical label longer than the figure is clipped whatever the layout: wrap it at
     # the characters that fit (about 12 per inch at 10 pt) beside the colour bar
