@@ -405,7 +405,7 @@ def test_show_result_headless_fast(fall_result):
     from pegasus.viz import show_result
     from pegasus.viz.meshcat_viewer import close_viewer
 
-    viz = show_result(fall_result, speed=50.0)
+    viz = show_result(fall_result, speed=50.0, wait=False)
     try:
         proc = viz.viewer.window.server_proc
         assert proc.poll() is None
