@@ -151,6 +151,7 @@ class HinfSpec:
     gamma_factor: float = 1.2
     epsilon: float = 0.0
     g1: str = "linear"
+    xi0: str = "zero"
 
 
 @dataclass(frozen=True)
@@ -292,6 +293,17 @@ class Scenario:
             "controller.contact_feedforward", c.contact_feedforward, ("jacobian", "printed", "none")
         )
         _choice("hinf.g1", self.hinf.g1, ("linear", "nonlinear"))
+        _choice("hinf.xi0", self.hinf.xi0, ("zero", "measured"))
+        if any(not phi >= 0 for phi in c.boundary_layer):
+            raise ScenarioError(
+                f"controller.boundary_layer must be >= 0 rad/s per joint (0 with switching "
+                f"= 'sign'; > 0 with switching = 'boundary-layer'), got {list(c.boundary_layer)}"
+            )
+        if c.switching == "boundary-layer" and any(phi <= 0 for phi in c.boundary_layer):
+            raise ScenarioError(
+                "controller.switching = 'boundary-layer' needs controller.boundary_layer > 0 "
+                f"rad/s per joint (the width phi of sat(s / phi)), got {list(c.boundary_layer)}"
+            )
         s = self.simulation
         _positive("simulation.duration_s", s.duration_s)
         _positive("simulation.control_rate_hz", s.control_rate_hz)
@@ -619,6 +631,7 @@ def build(
                 Ts,
                 g1=hs.g1,  # type: ignore[arg-type]
                 inverse_mass_matrix=minv,
+                xi0=hs.xi0,  # type: ignore[arg-type]
             )
         ctrl = SlidingModeController(
             robot,

@@ -912,7 +912,7 @@ def hinf_synthesis(
     *,
     gamma_factor: float = 1.2,
     epsilon: float = 0.0,
-    rtol: float = 1e-6,
+    rtol: float = 1e-9,
 ) -> HinfSynthesis:
     """H-infinity output-feedback synthesis of eqs (31)-(36) (DGKF, normalised plant).
 

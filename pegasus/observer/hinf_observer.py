@@ -27,6 +27,12 @@ Timing: :meth:`HinfObserver.update` returns u_inf computed from the current xi (
 value the controller applies over the coming sample, ZOH) and then advances xi by one
 sample with the new measurement held, which is the sampled-data rule of the notes'
 section "Sampled-data".
+
+Initial state (notes E40): ``xi0="zero"`` (default) starts the filter at xi(0) = 0, the
+zero initial state for which the bound (24) is stated; ``xi0="measured"`` starts it at
+xi2(0) = y(0) = q_meas(0) - q_d, xi3(0) = 0, which makes u_inf(0) = Ck xi(0) large when the
+arm starts far from q_d (Table 2's start: (36, 17, 84) rad/s^2) and drives the arm into the
+wall 3-4 times faster.
 """
 
 from __future__ import annotations
@@ -44,7 +50,10 @@ from pegasus.errors import ParameterError, ShapeError
 FloatArray = NDArray[np.float64]
 MassInverseFn = Callable[[FloatArray], ArrayLike]
 
-__all__ = ["HinfObserver", "zoh_discretize"]
+__all__ = ["XI0_CHOICES", "HinfObserver", "zoh_discretize"]
+
+XI0_CHOICES = ("zero", "measured")
+"""Valid values of the observer's initial state choice ``xi0`` (notes E40)."""
 
 
 def zoh_discretize(
@@ -105,10 +114,13 @@ class HinfObserver:
         inverse_mass_matrix: callable q -> M(q)^-1 of shape (n, n); required for
             ``g1="nonlinear"``, ignored otherwise.
         substeps: RK4 substeps per sample for ``g1="nonlinear"`` (>= 1).
+        xi0: the filter state `reset` starts from: ``"zero"`` (xi(0) = 0, the zero
+            initial state of the bound (24); default) or ``"measured"`` (xi2(0) = y(0),
+            xi3(0) = 0).
 
     Raises:
         ShapeError: if q_d or the synthesis plant do not have the reduced-design shape.
-        ParameterError: for sample_time <= 0, an unknown g1, a missing callable or
+        ParameterError: for sample_time <= 0, an unknown g1 or xi0, a missing callable or
             substeps < 1.
     """
 
@@ -121,6 +133,7 @@ class HinfObserver:
         inverse_mass_matrix: MassInverseFn | None = None,
         *,
         substeps: int = 4,
+        xi0: Literal["zero", "measured"] = "zero",
     ) -> None:
         if not isinstance(synthesis, HinfSynthesis):
             raise ParameterError(
@@ -149,6 +162,9 @@ class HinfObserver:
                 "g1='nonlinear' needs inverse_mass_matrix=callable q -> M(q)^-1 "
                 "(n, n); or use g1='linear'"
             )
+        if xi0 not in XI0_CHOICES:
+            raise ParameterError(f"xi0 must be 'zero' or 'measured', got {xi0!r}")
+        self._xi0: Literal["zero", "measured"] = xi0
         if int(substeps) < 1:
             raise ParameterError(f"substeps must be >= 1, got {substeps}")
         self._syn = synthesis
@@ -179,6 +195,11 @@ class HinfObserver:
     def g1(self) -> str:
         """``"linear"`` or ``"nonlinear"``."""
         return self._g1
+
+    @property
+    def xi0(self) -> str:
+        """The initial-state choice of `reset`: ``"zero"`` or ``"measured"``."""
+        return self._xi0
 
     @property
     def q_d(self) -> FloatArray:
@@ -221,14 +242,20 @@ class HinfObserver:
         return arr
 
     def reset(self, q_meas: ArrayLike | None = None) -> None:
-        """Initialise the filter: xi2(0) = y(0) = q_meas - q_d, xi3(0) = 0 (E36, E40).
+        """Initialise the filter per ``xi0`` (notes E40).
+
+        ``xi0="zero"``: xi = 0 (q_meas is only validated). ``xi0="measured"``:
+        xi2(0) = y(0) = q_meas - q_d, xi3(0) = 0.
 
         Args:
             q_meas: first measured joint position [rad], shape (n,); None gives xi = 0.
         """
         self._xi = np.zeros(2 * self._n)
-        if q_meas is not None:
-            self._xi[: self._n] = self._q("q_meas", q_meas) - self._qd
+        if q_meas is None:
+            return
+        q = self._q("q_meas", q_meas)
+        if self._xi0 == "measured":
+            self._xi[: self._n] = q - self._qd
 
     def set_state(self, xi: ArrayLike) -> None:
         """Overwrite xi [rad, rad/s], shape (2n,)."""
