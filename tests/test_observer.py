@@ -72,20 +72,23 @@ def run_closed_loop(
     return np.array(xs), np.array(xis)
 
 
+@pytest.mark.parametrize("xi0", ["zero", "measured"])
 @pytest.mark.parametrize("rho", [1.0, 100.0])
-def test_estimation_error_decays_noise_free(rho: float) -> None:
+def test_estimation_error_decays_noise_free(rho: float, xi0: str) -> None:
     """Noise-free closed loop: ||xi - [x2; x3]|| shrinks by 1e2 (rho = 1), 1e6 (100).
 
     e = x - xi is a combination of the sampled closed-loop modes; the slowest pole is
     -1.71 (rho = 1) or -4.72 (rho = 100) 1/s, so over 4 s e decays at least like
     exp(-6.8) = 1.1e-3 resp. exp(-18.9) = 6e-9 times the modal condition number; the
-    bounds allow a factor 10 resp. 100 for it. Measured: 7.9e-6 and 7.9e-10.
+    bounds allow a factor 10 resp. 100 for it. Measured: 7.9e-6 and 7.9e-10. Either initial
+    state: xi(0) = 0 (error = the whole state) or xi2(0) = y(0) (error = the velocity).
     """
     s = design(rho)
-    obs = HinfObserver(s, Q_D, TS)
+    obs = HinfObserver(s, Q_D, TS, xi0=xi0)  # type: ignore[arg-type]
     xs, xis = run_closed_loop(obs, X0, 4000)
     err = np.linalg.norm(xis - xs, axis=1)
-    assert err[0] == pytest.approx(np.linalg.norm(X0[3:]))  # xi2(0) = y(0), xi3(0) = 0
+    e0 = X0 if xi0 == "zero" else X0[3:]  # xi = 0, or xi2(0) = y(0), xi3(0) = 0
+    assert err[0] == pytest.approx(np.linalg.norm(e0))
     bound = 1e-2 if rho == 1.0 else 1e-6
     assert err[-1] < bound * err[0]
     assert np.all(np.isfinite(err))
@@ -177,17 +180,41 @@ def test_nonlinear_form_uses_state_dependent_mass() -> None:
         calls.append(q.copy())
         return minv(q)
 
-    nl = HinfObserver(s, Q_D, TS, g1="nonlinear", inverse_mass_matrix=fn, substeps=2)
+    nl = HinfObserver(s, Q_D, TS, g1="nonlinear", inverse_mass_matrix=fn, substeps=2,
+                      xi0="measured")
     nl.reset(Q_D + np.array([0.0, 0.3, -0.2]))
     nl.update(Q_D + np.array([0.0, 0.3, -0.2]))
     assert len(calls) == 8  # 2 substeps x 4 stages
     np.testing.assert_allclose(calls[0], Q_D + np.array([0.0, 0.3, -0.2]))
 
 
+def test_observer_xi0_choices() -> None:
+    """xi0="zero" (default) starts at xi = 0, u_inf(0) = 0; "measured" at xi2 = y(0).
+
+    With "measured" the first u_inf is Ck [y(0); 0], the kick of notes E40; an unknown
+    choice is a ParameterError naming both valid values.
+    """
+    s = design(100.0)
+    q0 = Q_D + np.array([0.39, -0.14, 0.79])  # Table 2's start relative to q_d [rad]
+    zero = HinfObserver(s, Q_D, TS)
+    assert zero.xi0 == "zero"
+    zero.reset(q0)
+    assert np.all(zero.state == 0.0)
+    assert np.all(zero.update(q0) == 0.0)
+    meas = HinfObserver(s, Q_D, TS, xi0="measured")
+    meas.reset(q0)
+    np.testing.assert_allclose(meas.state, np.r_[q0 - Q_D, np.zeros(3)])
+    np.testing.assert_allclose(meas.update(q0), s.Ck[:, :3] @ (q0 - Q_D), rtol=1e-12)
+    with pytest.raises(ParameterError, match="'zero' or 'measured'"):
+        HinfObserver(s, Q_D, TS, xi0="y0")  # type: ignore[arg-type]
+    with pytest.raises(ShapeError):
+        zero.reset(np.zeros(2))
+
+
 def test_observer_reset_and_shapes() -> None:
-    """reset gives xi2 = y(0), xi3 = 0; bad shapes/params raise the typed errors."""
+    """reset (xi0="measured") gives xi2 = y(0), xi3 = 0; bad shapes/params raise typed errors."""
     s = design(1.0)
-    obs = HinfObserver(s, Q_D, TS)
+    obs = HinfObserver(s, Q_D, TS, xi0="measured")
     q0 = Q_D + np.array([0.1, -0.2, 0.3])
     obs.reset(q0)
     np.testing.assert_allclose(obs.state, np.r_[q0 - Q_D, np.zeros(3)])
