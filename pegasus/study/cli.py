@@ -1,4 +1,4 @@
-"""The ``sweep``, ``tune`` and ``heatmap`` subcommands of the ``pegasus`` command.
+"""The ``sweep``, ``tune``, ``heatmap`` and ``rebounds`` subcommands of the ``pegasus`` command.
 
 `add_commands` registers them on the main parser's subparsers; each command function takes the
 parsed namespace and returns an exit status. Errors are `pegasus.errors` types, which the main
@@ -17,7 +17,7 @@ from pegasus.errors import OptionalDependencyMissing, ParameterError, PegasusErr
 
 
 def add_commands(subparsers: Any) -> None:
-    """Register ``sweep``, ``tune`` and ``heatmap`` on an argparse subparsers object."""
+    """Register ``sweep``, ``tune``, ``heatmap`` and ``rebounds`` on an argparse subparsers object."""
     p = subparsers.add_parser(
         "sweep", help="run a parameter sweep (grid or random) of a scenario: CSV table"
     )
@@ -57,6 +57,7 @@ def add_commands(subparsers: Any) -> None:
     p.add_argument("--metric", default="rebounds", metavar="COLUMN", help="default: rebounds")
     p.add_argument("--out", required=True, metavar="PNG", help="image file to write")
     p.set_defaults(func=cmd_heatmap)
+    add_rebounds_command(subparsers)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -191,3 +192,78 @@ def heatmap_grid(
 
 def _sort_key(v: Any) -> tuple[int, Any]:
     return (0, v) if isinstance(v, int | float) else (1, str(v))
+
+
+def _floats(text: str | None, name: str) -> tuple[float, ...] | None:
+    if text is None:
+        return None
+    try:
+        return tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise ParameterError(f"{name} must be comma-separated numbers, got {text!r}") from None
+
+
+def _names(text: str | None) -> tuple[str, ...] | None:
+    return None if text is None else tuple(x.strip() for x in text.split(",") if x.strip())
+
+
+def add_rebounds_command(subparsers: Any) -> None:
+    """Register ``rebounds`` (the rebound benchmark, `pegasus.study.rebounds`)."""
+    p = subparsers.add_parser(
+        "rebounds",
+        help="rebound benchmark: every controller x wall stiffness x approach x rate x mode",
+    )
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml|NAME",
+                   help="base scenario (default: the paper's)")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="directory for rebounds.csv, rebounds.png and the per-approach tables")
+    p.add_argument("--controllers", metavar="LIST", help="default: smc-hinf,smc,computed-torque,pd")
+    p.add_argument("--modes", metavar="LIST", help="default: output,full")
+    p.add_argument("--stiffness", metavar="LIST", help="wall k [N/m], default: 1e3,1e4,3e4,5e4")
+    p.add_argument("--approaches", metavar="LIST", help="start,rest,speed (default: all)")
+    p.add_argument("--rates", metavar="LIST", help="control rates [Hz], default: 250,500,1000")
+    p.add_argument("--duration", type=float, metavar="S", help="per run [s], default 1.5")
+    p.add_argument("--rest-gap", type=float, metavar="M", help="rest start gap [m], default 0.002")
+    p.add_argument("--speed-gap", type=float, metavar="M", help="speed start gap [m], default 0.005")
+    p.add_argument("--approach-speed", type=float, metavar="M_S",
+                   help="speed start's tip speed toward the wall [m/s], default 0.1")
+    p.add_argument("--workers", type=int, metavar="N", help="local worker processes")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler")
+    p.add_argument("--resume", action="store_true", help="keep finished runs, run the rest")
+    p.add_argument("--overwrite", action="store_true", help="replace existing tables")
+    p.add_argument("--no-plot", action="store_true", help="do not draw rebounds.png")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_rebounds)
+
+
+def cmd_rebounds(args: argparse.Namespace) -> int:
+    """``pegasus rebounds``."""
+    from pegasus.scenario import load_scenario
+    from pegasus.study.rebounds import grid_from_options, run_rebounds, summary_markdown
+
+    grid = grid_from_options(
+        controllers=_names(args.controllers),
+        modes=_names(args.modes),
+        stiffness_N_m=_floats(args.stiffness, "--stiffness"),
+        approaches=_names(args.approaches),
+        control_rates_hz=_floats(args.rates, "--rates"),
+        duration_s=args.duration,
+        rest_gap_m=args.rest_gap,
+        speed_gap_m=args.speed_gap,
+        approach_speed_m_s=args.approach_speed,
+    )
+    res = run_rebounds(
+        load_scenario(args.scenario),
+        args.out,
+        grid,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        resume=args.resume,
+        overwrite=args.overwrite,
+        progress=False if args.no_progress else None,
+        figure=not args.no_plot,
+    )
+    print(summary_markdown(res.summary))
+    fig = f" and {res.figure}" if res.figure else ""
+    print(f"{len(res.rows)} runs ({res.failed} failed) -> {res.csv}{fig}")
+    return 0
