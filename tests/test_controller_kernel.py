@@ -211,7 +211,10 @@ def test_compiled_sample_loop_pauses_do_not_change_the_run(monkeypatch):
     and at every contact event; none of these may change a bit of the trajectory."""
     import pegasus.simulator as sim
 
-    changes = {"wall.stiffness_N_m": 3e4, "disturbances.w0_std_rad": 1e-4}  # 3 onsets
+    # the paper's choices before issue 12 (sign held per sample, xi2(0) = y(0)): 3 onsets
+    changes = {"wall.stiffness_N_m": 3e4, "disturbances.w0_std_rad": 1e-4,
+               "controller.switching": "sign", "controller.boundary_layer": [0.0],
+               "hinf.xi0": "measured"}
     ref, _ = _closed_loop(True, duration=0.6, **changes)
     assert len(ref.events) >= 4
     monkeypatch.setattr(sim, "_BLOCK_ROWS", 7)

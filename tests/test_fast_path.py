@@ -38,7 +38,8 @@ def _paper(robot, method, mode="output", duration=0.3):
         reduced_design_model(g.nu, g.mu, np.linalg.inv(robot.mass_matrix(qd)), 100.0)
     )
     ctrl = SlidingModeController(robot, qd, g, wall=wall, friction=fr, mode=mode,
-                                 attenuator=HinfObserver(syn, qd, 1e-3))
+                                 attenuator=HinfObserver(syn, qd, 1e-3, xi0="measured"))
+    # xi2(0) = y(0): impact at 0.12 s, inside the 0.3 s run (from xi(0) = 0 at 0.3 s)
     return simulate(robot, q0=np.radians([22.5, 45, 45]), duration=duration, wall=wall,
                     friction=fr, controller=ctrl, control_rate=1000.0,
                     torque_disturbance=pegasus.paper_torque_disturbance(),

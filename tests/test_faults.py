@@ -67,9 +67,13 @@ def _check_diverged(exc: SimulationDiverged, *words: str) -> None:
     assert _finite(res), "the partial trajectory holds non-finite values"
 
 
+# xi2(0) = y(0) (notes E40) kicks the arm into the wall at 0.12 s, inside the 0.3 s runs
+STIFF_EARLY = {"wall.stiffness_N_m": 1e7, "hinf.xi0": "measured"}
+
+
 def test_very_stiff_wall_ends_within_budget():
     """k = 1e7 N/m: the integrator resolves the ~1 kHz contact; finite or a clear divergence."""
-    out, elapsed = _run({"wall.stiffness_N_m": 1e7}, duration=0.3)
+    out, elapsed = _run(STIFF_EARLY, duration=0.3)
     assert elapsed < HARD_LIMIT_S
     if isinstance(out, SimulationDiverged):
         _check_diverged(out, "stiffness", "budget")
@@ -78,7 +82,7 @@ def test_very_stiff_wall_ends_within_budget():
 
 
 def test_very_stiff_wall_with_a_tight_budget_names_the_stiffness():
-    out, elapsed = _run({"wall.stiffness_N_m": 1e7}, duration=0.3, max_rhs_evaluations=8_000)
+    out, elapsed = _run(STIFF_EARLY, duration=0.3, max_rhs_evaluations=8_000)
     assert elapsed < HARD_LIMIT_S
     assert isinstance(out, SimulationDiverged)
     _check_diverged(out, "wall stiffness")

@@ -176,7 +176,9 @@ def _full_state_run(duration, **changes):
 def test_quasi_sliding_band_matches_sampled_data_prediction():
     """Once at q_d, |s_i| <= a_i = Ts sum_j |(M^-1 beta)_ij| / (2 - lambda_i Ts) (notes
     "Sampled-data"; predicted [0.0129, 0.0403, 0.1157] rad/s), within 3 %."""
-    setup, res = _full_state_run(4.0, **{"disturbances.w1_amplitude_N_m": [0.0]})
+    setup, res = _full_state_run(4.0, **{"disturbances.w1_amplitude_N_m": [0.0],
+                                          "controller.switching": "sign",
+                                          "controller.boundary_layer": [0.0]})
     g = setup.controller.gains
     Minv = np.linalg.inv(setup.robot.mass_matrix(setup.q_d))
     Ts = 1e-3

@@ -306,23 +306,25 @@ def summary_rows(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def summary_markdown(summary: Sequence[dict[str, Any]]) -> str:
-    """`summary_rows` as a Markdown table."""
+    """`summary_rows` as a Markdown table (counts, impact speed and peak force).
+
+    The final-force and joint errors of `summary_rows` are left out: at the benchmark's short
+    runs they are transients on a stiff wall, not steady-state errors (see `pegasus compare`).
+    """
 
     def f(v: Any, spec: str) -> str:
         return "-" if v is None else format(v, spec)
 
     lines = [
         "| controller | mode | runs | runs with rebounds | rebounds (total, max) | failed | "
-        "median impact speed [m/s] | max peak force [N] | max final force error [N] | "
-        "max final joint error [deg] |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "median impact speed [m/s] | max peak force [N] |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for s in summary:
         lines.append(
             f"| {s['controller']} | {s['mode']} | {s['runs']} | {s['runs_with_rebounds']} | "
             f"{s['rebounds_total']}, {s['rebounds_max']} | {s['failed']} | "
-            f"{f(s['impact_speed_median_m_s'], '.3f')} | {f(s['peak_force_max_N'], '.1f')} | "
-            f"{f(s['force_error_max_abs_N'], '.2f')} | {f(s['joint_error_max_deg'], '.2f')} |"
+            f"{f(s['impact_speed_median_m_s'], '.3f')} | {f(s['peak_force_max_N'], '.1f')} |"
         )
     return "\n".join(lines)
 
