@@ -59,5 +59,12 @@ def test_tiny_budget_returns_gains_inside_the_constraints():
         assert all(lo <= x <= hi for x in res.gains[g])
     assert res.objective <= max(h["J"] for h in res.history)
     assert res.baseline_gains["lambda"] == [40.0, 30.0, 30.0]  # Table 2
+    # the best baseline controller under the same condition, by the same objective
+    bb = res.best_baseline
+    assert set(bb["all"]) == {"computed-torque", "pd"}
+    assert bb["objective"] == min(bb["all"].values())
+    assert bb["all"][bb["controller"]] == bb["objective"]
+    assert "rebounds" in bb["metrics"]
+    assert res.as_dict()["best_baseline"] == bb
     again = tune(spec, workers=1)
     assert again.gains == res.gains  # seeded

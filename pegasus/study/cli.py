@@ -117,6 +117,14 @@ def cmd_tune(args: argparse.Namespace) -> int:
             f"| {label} | {cols} | {m.get('rebounds', '-')} | {fmt(m, 'peak_force_N', '.2f')} "
             f"| {fmt(m, 'settling_time_s')} | {j:.4g} |"
         )
+    bb = res.best_baseline
+    if bb:
+        m = bb["metrics"]
+        print(
+            f"| best baseline: {bb['controller']} | - | - | - | - | {m.get('rebounds', '-')} | "
+            f"{fmt(m, 'peak_force_N', '.2f')} | {fmt(m, 'settling_time_s')} | "
+            f"{bb['objective']:.4g} |"
+        )
     c = res.constraints
     print(
         f"constraints ok: {c['ok']} (Hurwitz {c['sliding_poles_hurwitz']}, beta > N "

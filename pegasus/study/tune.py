@@ -74,6 +74,8 @@ from pegasus.study.sweep import (
 GAINS = ("lambda", "mu", "nu", "beta")
 DEFAULT_BOUNDS = {"lambda": (5.0, 80.0), "mu": (1.0, 20.0), "nu": (1.0, 60.0), "beta": (0.1, 5.0)}
 REBOUND_WEIGHT = 1000.0
+BASELINES = ("computed-torque", "pd")
+"""The controllers `tune` reports next to the tuned paper law, under the same condition."""
 FAILURE_SCORE = 1e6
 
 
@@ -309,6 +311,9 @@ class TuneResult:
     evaluations: int
     history: list[dict[str, Any]]
     condition: dict[str, Any]
+    best_baseline: dict[str, Any] = field(default_factory=dict)
+    """The better of the baseline controllers (`BASELINES`) under the same condition:
+    ``controller``, ``objective``, ``metrics``, ``status`` and ``all`` (J of each)."""
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -320,6 +325,7 @@ class TuneResult:
                 "objective": self.baseline_objective,
                 "metrics": self.baseline_metrics,
             },
+            "best_baseline": self.best_baseline,
             "constraints": self.constraints,
             "evaluations": self.evaluations,
             "history": self.history,
@@ -436,10 +442,20 @@ def tune(
         ok = [h for h in history if h["status"] == "ok"]
         best = min(ok or history, key=lambda h: (h["J"], h["evaluation"]))
         base = evaluate_gains(task(bg))
+        others = list(_map(ex, evaluate_gains,
+                           [dict(task(bg), controller=kind) for kind in BASELINES]))
     finally:
         if handle is not None:
             handle.close()
     duration = spec.duration_s or spec.scenario.simulation.duration_s
+    kind, top = min(zip(BASELINES, others, strict=True), key=lambda kr: kr[1]["J"])
+    best_baseline = {
+        "controller": kind,
+        "objective": float(top["J"]),
+        "metrics": top["metrics"],
+        "status": top["status"],
+        "all": {k: float(r["J"]) for k, r in zip(BASELINES, others, strict=True)},
+    }
     return TuneResult(
         gains=best["gains"],
         objective=float(best["J"]),
@@ -463,6 +479,7 @@ def tune(
             "budget": spec.budget,
             "seed": spec.seed,
         },
+        best_baseline=best_baseline,
     )
 
 
