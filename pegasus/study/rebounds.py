@@ -390,3 +390,49 @@ def grid_from_options(**options: Any) -> ReboundGrid:
     return dataclasses.replace(
         ReboundGrid(), **{k: v for k, v in options.items() if v is not None}
     )
+
+
+def switching_evidence(run: Any) -> dict[str, Any]:
+    """Why a sliding-mode run rebounds: impact speed, sliding variable and switching term.
+
+    Args:
+        run: a `ScenarioRun` of an ``smc`` or ``smc-hinf`` scenario.
+
+    Returns:
+        JSON-ready dict: ``rebounds``, ``contacts``, ``impact_velocity_m_s``; over the
+        control samples from the first onset to the end, per joint, ``s_max_rad_s`` (max |s|),
+        ``band_rad_s`` (the sampled sign's predicted quasi-sliding band
+        Ts sum_j |(M^-1(q_d) beta)_ij| / (2 - lambda_i Ts), notes "Sampled-data") and
+        ``switch_flip_fraction`` (share of consecutive samples whose switching term
+        sgn(s) or sat(s/phi) changes sign: 1 is a limit cycle at half the sample rate);
+        ``penetration_at_F_d_mm`` = F_d / k, the compression a release must undo.
+
+    Raises:
+        ParameterError: if the run's controller has no sliding variable.
+    """
+    ctrl = run.setup.controller
+    tele = run.result.telemetry
+    if "s" not in tele or not hasattr(ctrl, "gains"):
+        raise ParameterError("switching_evidence needs a run of the smc or smc-hinf controller")
+    m = run.metrics
+    t, s = np.asarray(tele["t"]), np.asarray(tele["s"])
+    onsets = run.result.onsets
+    t0 = onsets[0].time if onsets else math.inf
+    tail = t >= t0
+    g = ctrl.gains
+    ts = 1.0 / float(run.result.control_rate)
+    minv = np.linalg.inv(run.setup.robot.mass_matrix(run.setup.q_d))
+    band = ts * np.abs(minv * np.asarray(g.beta)[None, :]).sum(axis=1) / (
+        2 - np.asarray(g.lambda_) * ts)
+    sw = np.sign(s[tail])
+    flips = (sw[1:] * sw[:-1] < 0).mean(axis=0) if sw.shape[0] > 1 else np.zeros(s.shape[1])
+    wall = run.setup.wall
+    return {
+        "rebounds": m["rebounds"],
+        "contacts": m["contacts"],
+        "impact_velocity_m_s": m["impact_velocity_m_s"],
+        "s_max_rad_s": np.abs(s[tail]).max(axis=0).tolist() if tail.any() else None,
+        "band_rad_s": band.tolist(),
+        "switch_flip_fraction": np.asarray(flips).tolist(),
+        "penetration_at_F_d_mm": 1e3 * run.setup.force_ref / wall.stiffness,
+    }
