@@ -166,3 +166,27 @@ def test_readme_rebound_table_rows_on_a_small_grid(tmp_path):
     with (tmp_path / "new" / "rebounds.csv").open() as fh:
         table = list(csv.DictReader(fh))
     assert len(table) == 32 and {r["approach"] for r in table} == {"start", "rest"}
+
+
+def test_switching_evidence_names_the_cause_of_the_sign_rebounds():
+    """Rest 2 mm before a 3e4 N/m wall, 250 Hz, output mode, smc: with the sign held per
+    sample the impact is slow (< 0.1 m/s) yet it rebounds; its switching term changes sign
+    on ~half the samples (a limit cycle at half the sample rate) and |s| exceeds the
+    predicted band. The boundary layer (phi = 0.5 rad/s) never flips and does not rebound."""
+    from pegasus.scenario import run_scenario
+    from pegasus.study.rebounds import switching_evidence
+
+    q_rest = approach_state(paper_scenario(), "rest", ReboundGrid())[0]
+    case = {"wall.stiffness_N_m": 3e4, "simulation.control_rate_hz": 250.0,
+            "initial.q_deg": q_rest}
+    sign = switching_evidence(run_scenario(load_scenario("paper-sign").replace(**case),
+                                           controller="smc", duration=1.5))
+    layer = switching_evidence(run_scenario(paper_scenario().replace(**case), controller="smc",
+                                            duration=1.5))
+    assert sign["rebounds"] > 0 and sign["impact_velocity_m_s"] < 0.1
+    assert min(sign["switch_flip_fraction"][1:]) > 0.4
+    assert sign["s_max_rad_s"][2] > sign["band_rad_s"][2]
+    assert layer["rebounds"] == 0 and max(layer["switch_flip_fraction"]) == 0.0
+    assert layer["penetration_at_F_d_mm"] == pytest.approx(25.0 / 3e4 * 1e3)
+    with pytest.raises(ParameterError, match="smc or smc-hinf"):
+        switching_evidence(run_scenario(paper_scenario(), controller="pd", duration=0.05))
