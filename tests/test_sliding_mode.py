@@ -126,7 +126,8 @@ def test_gain_validation():
 
 def _deviation_from_sliding_dynamics(rate):
     setup, res = _full_state_run(
-        1.5, **{"disturbances.w1_amplitude_N_m": [0.0], "simulation.control_rate_hz": rate}
+        1.5, **{"disturbances.w1_amplitude_N_m": [0.0], "simulation.control_rate_hz": rate,
+                "controller.switching": "sign", "controller.boundary_layer": [0.0]}
     )
     g = setup.controller.gains
     x20 = setup.q0 - setup.q_d

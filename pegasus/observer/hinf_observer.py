@@ -31,7 +31,7 @@ section "Sampled-data".
 Initial state (notes E40): ``xi0="zero"`` (default) starts the filter at xi(0) = 0, the
 zero initial state for which the bound (24) is stated; ``xi0="measured"`` starts it at
 xi2(0) = y(0) = q_meas(0) - q_d, xi3(0) = 0, which makes u_inf(0) = Ck xi(0) large when the
-arm starts far from q_d (Table 2's start: (36, 17, 84) rad/s^2) and drives the arm into the
+arm starts far from q_d (Table 2's start: (-36, 17, -84) rad/s^2) and drives the arm into the
 wall 3-4 times faster.
 """
 
