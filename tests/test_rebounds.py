@@ -79,11 +79,11 @@ def test_paper_defaults_are_zero_xi0_and_a_half_rad_s_boundary_layer():
     """The shipped paper scenario's open choices, and paper-sign keeps the printed ones."""
     sc = paper_scenario()
     assert (sc.hinf.xi0, sc.controller.switching, sc.controller.boundary_layer) == (
-        "zero", "boundary-layer", (0.5,))
+        "zero", "boundary-layer", (0.1, 0.2, 0.5))
     old = load_scenario("paper-sign")
     assert (old.hinf.xi0, old.controller.switching) == ("measured", "sign")
     assert old.replace(**{"hinf.xi0": "zero", **{"controller.switching": "boundary-layer",
-                                                  "controller.boundary_layer": [0.5]},
+                                                  "controller.boundary_layer": [0.1, 0.2, 0.5]},
                           "name": "paper", "description": sc.description}) == sc
 
 
@@ -170,9 +170,9 @@ def test_readme_rebound_table_rows_on_a_small_grid(tmp_path):
 
 def test_switching_evidence_names_the_cause_of_the_sign_rebounds():
     """Rest 2 mm before a 3e4 N/m wall, 250 Hz, output mode, smc: with the sign held per
-    sample the impact is slow (< 0.1 m/s) yet it rebounds; its switching term changes sign
-    on ~half the samples (a limit cycle at half the sample rate) and |s| exceeds the
-    predicted band. The boundary layer (phi = 0.5 rad/s) never flips and does not rebound."""
+    sample the impact is slow (< 0.1 m/s) yet it rebounds; its switching term swings by its
+    full amplitude on ~half the samples (a limit cycle at half the sample rate) and |s|
+    exceeds the predicted band. The boundary layer swings by < 5 % and does not rebound."""
     from pegasus.scenario import run_scenario
     from pegasus.study.rebounds import switching_evidence
 
@@ -184,9 +184,9 @@ def test_switching_evidence_names_the_cause_of_the_sign_rebounds():
     layer = switching_evidence(run_scenario(paper_scenario().replace(**case), controller="smc",
                                             duration=1.5))
     assert sign["rebounds"] > 0 and sign["impact_velocity_m_s"] < 0.1
-    assert min(sign["switch_flip_fraction"][1:]) > 0.4
+    assert min(sign["switch_swing"][1:]) > 0.4
     assert sign["s_max_rad_s"][2] > sign["band_rad_s"][2]
-    assert layer["rebounds"] == 0 and max(layer["switch_flip_fraction"]) == 0.0
+    assert layer["rebounds"] == 0 and max(layer["switch_swing"]) < 0.05
     assert layer["penetration_at_F_d_mm"] == pytest.approx(25.0 / 3e4 * 1e3)
     with pytest.raises(ParameterError, match="smc or smc-hinf"):
         switching_evidence(run_scenario(paper_scenario(), controller="pd", duration=0.05))

@@ -403,8 +403,9 @@ def switching_evidence(run: Any) -> dict[str, Any]:
         control samples from the first onset to the end, per joint, ``s_max_rad_s`` (max |s|),
         ``band_rad_s`` (the sampled sign's predicted quasi-sliding band
         Ts sum_j |(M^-1(q_d) beta)_ij| / (2 - lambda_i Ts), notes "Sampled-data") and
-        ``switch_flip_fraction`` (share of consecutive samples whose switching term
-        sgn(s) or sat(s/phi) changes sign: 1 is a limit cycle at half the sample rate);
+        ``switch_swing`` (mean |sw_k - sw_{k-1}| / 2 of the switching term sw = sgn(s) or
+        sat(s / phi): the share of samples on which the switching torque beta sw swings by
+        its full 2 beta; 1 is a limit cycle at half the sample rate, 0 a still term);
         ``penetration_at_F_d_mm`` = F_d / k, the compression a release must undo.
 
     Raises:
@@ -424,8 +425,12 @@ def switching_evidence(run: Any) -> dict[str, Any]:
     minv = np.linalg.inv(run.setup.robot.mass_matrix(run.setup.q_d))
     band = ts * np.abs(minv * np.asarray(g.beta)[None, :]).sum(axis=1) / (
         2 - np.asarray(g.lambda_) * ts)
-    sw = np.sign(s[tail])
-    flips = (sw[1:] * sw[:-1] < 0).mean(axis=0) if sw.shape[0] > 1 else np.zeros(s.shape[1])
+    if ctrl.switching == "sign":
+        sw = np.sign(s[tail])
+    else:
+        sw = np.clip(s[tail] / np.asarray(ctrl.phi)[None, :], -1.0, 1.0)
+    swing = (np.abs(np.diff(sw, axis=0)).mean(axis=0) / 2 if sw.shape[0] > 1
+             else np.zeros(s.shape[1]))
     wall = run.setup.wall
     return {
         "rebounds": m["rebounds"],
@@ -433,6 +438,6 @@ def switching_evidence(run: Any) -> dict[str, Any]:
         "impact_velocity_m_s": m["impact_velocity_m_s"],
         "s_max_rad_s": np.abs(s[tail]).max(axis=0).tolist() if tail.any() else None,
         "band_rad_s": band.tolist(),
-        "switch_flip_fraction": np.asarray(flips).tolist(),
+        "switch_swing": np.asarray(swing).tolist(),
         "penetration_at_F_d_mm": 1e3 * run.setup.force_ref / wall.stiffness,
     }
