@@ -17,7 +17,7 @@ from pegasus.errors import OptionalDependencyMissing, ParameterError, PegasusErr
 
 
 def add_commands(subparsers: Any) -> None:
-    """Register ``sweep``, ``tune``, ``heatmap`` and ``rebounds`` on an argparse subparsers object."""
+    """Register ``sweep``, ``tune``, ``heatmap`` and ``rebounds`` on argparse subparsers."""
     p = subparsers.add_parser(
         "sweep", help="run a parameter sweep (grid or random) of a scenario: CSV table"
     )
@@ -232,7 +232,8 @@ def add_rebounds_command(subparsers: Any) -> None:
     p.add_argument("--rates", metavar="LIST", help="control rates [Hz], default: 250,500,1000")
     p.add_argument("--duration", type=float, metavar="S", help="per run [s], default 1.5")
     p.add_argument("--rest-gap", type=float, metavar="M", help="rest start gap [m], default 0.002")
-    p.add_argument("--speed-gap", type=float, metavar="M", help="speed start gap [m], default 0.005")
+    p.add_argument("--speed-gap", type=float, metavar="M",
+                   help="speed start gap [m], default 0.005")
     p.add_argument("--approach-speed", type=float, metavar="M_S",
                    help="speed start's tip speed toward the wall [m/s], default 0.1")
     p.add_argument("--workers", type=int, metavar="N", help="local worker processes")
