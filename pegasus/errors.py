@@ -81,3 +81,12 @@ class SimulationDiverged(PegasusError, RuntimeError):
     def __init__(self, message: str, result: Any = None) -> None:
         self.result = result
         super().__init__(message)
+
+
+class PegasusWarning(UserWarning):
+    """Root of the warnings pegasus issues (something was refused or repaired; the run goes
+    on)."""
+
+
+class CacheWarning(PegasusWarning):
+    """The code cache was refused (not private to the user) or a corrupted entry was rebuilt."""

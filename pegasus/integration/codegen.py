@@ -35,25 +35,34 @@ How: an `_Emitter` builds the body line by line from expressions that are Python
 is named once (``t123 = ...``). The source is written to a file in the cache directory
 (``$PEGASUS_CACHE_DIR``, else ``$XDG_CACHE_HOME/pegasus`` or ``~/.cache/pegasus``) named by
 the hash of its text, so that numba caches the machine code next to it and a second process
-(a sweep worker, the next run) loads it instead of compiling. `tests/test_codegen.py` checks
+(a sweep worker, the next run) loads it instead of compiling. The cache is trusted only if it
+is the user's alone (0700, see `pegasus._safe_io` and docs/reliability.md "Threat model");
+otherwise, with a `CacheWarning`, the chain is compiled in memory without a cache. The text
+that runs is always the one generated in this process; the file is only compared with it
+(and rewritten if it differs) so that numba's cache, keyed by the file's hash, is sound.
+`tests/test_codegen.py` checks
 it against Pinocchio on the Pegasus arm, the UR5, the Panda and a prismatic slider, and the
 closed loop against the generic kernels.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
-import importlib.util
 import os
 import sys
-import tempfile
 import threading
+import types
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from pegasus import _safe_io
+from pegasus.errors import CacheWarning
 
 Expr = float | str
 
@@ -435,7 +444,7 @@ def chain_source(P: tuple[Any, ...]) -> str:
 
 
 def cache_dir() -> Path:
-    """Where generated sources and their compiled code are kept."""
+    """Where generated sources and their compiled code are kept (checked by `_cache_folder`)."""
     env = os.environ.get("PEGASUS_CACHE_DIR")
     if env:
         return Path(env)
@@ -443,16 +452,88 @@ def cache_dir() -> Path:
     return Path(base) / "pegasus"
 
 
+def _numba_dir(chains: Path) -> Path:
+    """The folder numba keeps the compiled code of a chain in (its index and data pickles)."""
+    from numba.core import config
+    from numba.core.caching import _CacheLocator
+
+    if config.CACHE_DIR:  # NUMBA_CACHE_DIR: numba's user-provided locator
+        probe = str(chains / "chain_x.py")
+        return Path(config.CACHE_DIR) / _CacheLocator.get_suitable_cache_subpath(probe)
+    return chains / "__pycache__"
+
+
+def _cache_folder(key: str) -> Path | None:
+    """The verified chains folder, or None (with a `CacheWarning`) if it cannot be trusted.
+
+    The cache root, ``chains/`` and numba's folder are created 0700; each must belong to the
+    user and be writable by nobody else, and so must every file of this chain in them (the
+    source is imported and numba unpickles its index and data files).
+    """
+    chains = cache_dir() / "chains"
+    reason = (_safe_io.private_dir(cache_dir()) or _safe_io.private_dir(chains)
+              or _safe_io.private_dir(_numba_dir(chains)))
+    if reason is None:
+        reason = _safe_io.unsafe_files(chains, f"chain_{key}") or _safe_io.unsafe_files(
+            _numba_dir(chains), f"chain_{key}")
+    if reason is None:
+        return chains
+    warnings.warn(
+        f"pegasus: not using the code cache: {reason}; the chain is compiled in memory "
+        "(about 1-4 s per process). Fix: make the folder yours alone (chmod 700, chown) or "
+        "set PEGASUS_CACHE_DIR to a private folder",
+        CacheWarning,
+        stacklevel=4,
+    )
+    return None
+
+
 def _write_source(d: Path, key: str, src: str) -> Path:
-    """Write src as d/chain_<key>.py unless it is there (atomic: workers may race)."""
-    d.mkdir(parents=True, exist_ok=True)
+    """Write src as d/chain_<key>.py unless it is there (atomic: workers may race).
+
+    A file of that name whose text is not ``src`` (so not of hash ``key``) is a corrupted
+    entry: it is replaced, its compiled code removed, with a `CacheWarning`.
+    """
     path = d / f"chain_{key}.py"
-    if not path.exists() or path.read_text() != src:
-        fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(src)
-        os.replace(tmp, path)
+    text: str | None = None
+    if path.exists() or path.is_symlink():
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError):
+            text = ""
+    if text != src:
+        if text is not None:
+            warnings.warn(f"pegasus: the cached chain {path} was corrupted (its text does not "
+                          "match its hash); rebuilt", CacheWarning, stacklevel=4)
+            _drop_compiled(d, key)
+        _safe_io.atomic_write(path, src.encode(), mode=0o600)
     return path
+
+
+def _drop_compiled(chains: Path, key: str) -> None:
+    """Remove numba's index and data files of chain ``key`` (a corrupted entry)."""
+    nd = _numba_dir(chains)
+    for p in nd.glob(f"chain_{key}*") if nd.is_dir() else ():
+        with contextlib.suppress(OSError):
+            p.unlink()
+
+
+def _compile(src: str, key: str, path: Path | None) -> Any:
+    """Execute the generated source (text in memory, never re-read from the disk).
+
+    With ``path`` (the verified cache file holding exactly ``src``), numba caches its machine
+    code beside it; without, the function is compiled with ``cache=False``.
+    """
+    if path is None:
+        src = src.replace("cache=True", "cache=False", 1)
+    filename = str(path) if path is not None else f"<pegasus chain {key}>"
+    name = f"_pegasus_chain_{key}"
+    mod = types.ModuleType(name)
+    mod.__file__ = filename
+    sys.modules[name] = mod
+    exec(compile(src, filename, "exec"), mod.__dict__)  # noqa: S102 - our own generated text
+    fn = mod.chain_dynamics
+    return fn
 
 
 def _model_key(P: tuple[Any, ...]) -> bytes:
@@ -490,17 +571,24 @@ def _chain_dynamics_locked(P: tuple[Any, ...], model_key: bytes) -> Any:
     if fn is not None:
         _FUNCTIONS[model_key] = fn
         return fn
+    folder = _cache_folder(key)
+    path = None
+    if folder is not None:
+        try:
+            path = _write_source(folder, key, src)
+        except OSError as exc:  # a full disk, a folder where the file should be, ...
+            warnings.warn(f"pegasus: not using the code cache: {exc}", CacheWarning,
+                          stacklevel=3)
     try:
-        path = _write_source(cache_dir() / "chains", key, src)
-    except OSError:  # a read-only home: a private temporary directory instead
-        path = _write_source(Path(tempfile.gettempdir()) / f"pegasus-{os.getuid()}", key, src)
-    name = f"_pegasus_chain_{key}"
-    spec = importlib.util.spec_from_file_location(name, path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    fn = mod.chain_dynamics
+        fn = _compile(src, key, path)
+    except Exception as exc:  # a corrupted numba index or data file: unpickling failed
+        if path is None or folder is None:
+            raise
+        warnings.warn(f"pegasus: the compiled code of cached chain {path} could not be "
+                      f"loaded ({type(exc).__name__}: {exc}); rebuilt", CacheWarning,
+                      stacklevel=3)
+        _drop_compiled(folder, key)
+        fn = _compile(src, key, path)
     _FUNCTIONS[key] = fn
     _FUNCTIONS[model_key] = fn
     return fn
