@@ -233,9 +233,9 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         return 0
     saved = md.get("result_file", {})
     print(
-        f"result {args.result}: scenario {metrics['scenario']}, status {result.status}, "
-        f"saved {saved.get('created_utc', '-')} by pegasus "
-        f"{(saved.get('versions') or {}).get('pegasus', '-')}"
+        f"result {_clean(args.result)}: scenario {_clean(metrics['scenario'])}, status "
+        f"{_clean(result.status)}, saved {_clean(saved.get('created_utc', '-'))} by pegasus "
+        f"{_clean((saved.get('versions') or {}).get('pegasus', '-'))}"
     )
     print(
         f"  {metrics['duration_s']:g} s at {metrics['control_rate_hz']:g} Hz, contacts "
@@ -254,13 +254,18 @@ def _metric_settings(scenario_toml: Any) -> tuple[float, float]:
     """(metrics_window_s, settling_band_N) of a stored scenario, or the defaults."""
     from pegasus.scenario import Scenario, SimulationSpec
 
+    from pegasus.errors import ResultError
+
     default = SimulationSpec()
     if isinstance(scenario_toml, str):
         try:
             sim = Scenario.from_toml_text(scenario_toml).simulation
-            return sim.metrics_window_s, sim.settling_band_N
-        except PegasusError:
-            pass
+        except PegasusError as exc:  # never silently fall back to other metric windows
+            raise ResultError(
+                f"the result's stored scenario cannot be read ({_one_line(exc)}); its metric "
+                "window is unknown: re-run the scenario with this pegasus"
+            ) from None
+        return sim.metrics_window_s, sim.settling_band_N
     return default.metrics_window_s, default.settling_band_N
 
 
@@ -454,7 +459,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
+    return _clean(" ".join(str(exc).split()))
+
+
+def _clean(text: Any) -> str:
+    """``text`` safe for a terminal: control characters (ANSI escapes) shown escaped."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -24,7 +24,6 @@ description, so a loaded result can be plotted or animated without re-simulating
 from __future__ import annotations
 
 import datetime as _dt
-import io
 import json
 import os
 import sys
@@ -34,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from pegasus import _safe_npz
 from pegasus.errors import PegasusError, ResultError
 
 if sys.version_info >= (3, 11):
@@ -232,8 +232,7 @@ def load_result(
 
     p = Path(path)
     where = f"result file {str(p)!r}"
-    arrays = _read_npz(p, where)
-    header = _header(arrays, where)
+    header, arrays = _read(p, where)
     try:
         n_rows = int(header["n_rows"])
         n = int(header["n_joints"])
@@ -273,6 +272,7 @@ def load_result(
         if fields[name].dtype.kind != want_kind:
             raise ResultError(f"{where}: array {name!r} has dtype {fields[name].dtype}")
 
+    _check_values(fields["t"], control_rate, status, where)
     ev_arrays = {name: _get(arrays, name, where) for name in _EVENT_ARRAYS}
     ev_shapes = {
         "event_kind": (n_ev,),
@@ -312,6 +312,11 @@ def load_result(
         robot = _rebuild_robot(robot_desc, where)
     elif robot.n != n:
         raise ResultError(f"{where} holds a {n}-joint robot; the robot given has {robot.n}")
+    elif robot_desc.get("joint_names") not in (None, list(robot.joint_names)):
+        raise ResultError(
+            f"{where} was recorded with joints {robot_desc.get('joint_names')}; the robot "
+            f"given has {list(robot.joint_names)}: pass the robot it was recorded with"
+        )
     wall = None
     if wall_desc is not None:
         try:
@@ -420,43 +425,65 @@ def _rebuild_robot(desc: dict[str, Any], where: str) -> RobotModel:
 
 
 # ------------------------------------------------------------------------------ helpers
-def _read_npz(p: Path, where: str) -> dict[str, np.ndarray]:
-    if not p.is_file():
-        raise ResultError(f"{where} does not exist")
-    try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise ResultError(f"{where} cannot be read: {_msg(exc)}") from None
-    if not raw.startswith(b"PK"):
-        raise ResultError(f"{where} is not a pegasus result (not an .npz archive)")
-    try:
-        with np.load(io.BytesIO(raw), allow_pickle=False) as npz:
-            return {k: np.asarray(npz[k]) for k in npz.files}
-    except Exception as exc:  # noqa: BLE001 - any decoding failure is a corrupted file
-        raise ResultError(
-            f"{where} is truncated or corrupted ({type(exc).__name__}: {_msg(exc)})"
-        ) from None
-
-
-def _header(arrays: dict[str, np.ndarray], where: str) -> dict[str, Any]:
-    if HEADER_KEY not in arrays:
-        raise ResultError(f"{where} is an .npz archive but not a pegasus result (no header)")
-    h = arrays[HEADER_KEY]
-    if h.shape != () or h.dtype.kind != "U":
-        raise ResultError(f"{where} has a malformed header")
-    try:
-        header = json.loads(str(h))
-    except ValueError as exc:
-        raise ResultError(f"{where} has a corrupted header ({_msg(exc)})") from None
-    if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
-        raise ResultError(f"{where} is not a pegasus result (format {header!r:.60})")
+def _check_header(header: dict[str, Any], where: str) -> None:
+    if header.get("format") != FORMAT_NAME:
+        raise ResultError(f"{where} is not a pegasus result (format {header.get('format')!r:.60})")
     version = header.get("format_version")
     if not isinstance(version, int) or version < 1 or version > FORMAT_VERSION:
         raise ResultError(
-            f"{where} has format version {version!r}; this pegasus reads 1..{FORMAT_VERSION}: "
-            "upgrade pegasus"
+            f"{where} has format version {version!r:.40}; this pegasus reads "
+            f"1..{FORMAT_VERSION}: upgrade pegasus"
         )
-    return header
+
+
+def _count(header: dict[str, Any], key: str, where: str) -> int:
+    v = header.get(key)
+    if not isinstance(v, int) or isinstance(v, bool) or not 0 <= v < 2**40:
+        raise ResultError(f"{where} has an invalid header: {key} = {v!r:.40}")
+    return v
+
+
+def _members(header: dict[str, Any], where: str) -> dict[str, tuple[int, ...] | None]:
+    """The arrays the header declares, with the shapes it fixes (None: free)."""
+    _check_header(header, where)
+    rows, n, n_ev = (_count(header, k, where) for k in ("n_rows", "n_joints", "n_events"))
+    tele, meta = header.get("telemetry_keys"), header.get("metadata_array_keys")
+    if not isinstance(tele, list) or not isinstance(meta, list):
+        raise ResultError(f"{where} has an incomplete header (no telemetry or metadata keys)")
+    want: dict[str, tuple[int, ...] | None] = {
+        "t": (rows,), "q": (rows, n), "v": (rows, n), "friction_state": (rows, n),
+        "tau": (rows, n), "contact_force": (rows,), "gap": (rows,), "tip_position": (rows, 3),
+        "is_sample": (rows,), "event_kind": (n_ev,), "event_time": (n_ev,),
+        "event_tip_velocity": (n_ev, 3), "event_normal_velocity": (n_ev,),
+        "event_force": (n_ev,), "event_q": (n_ev, n), "event_max_gap_after": (n_ev,),
+    }
+    want.update({f"telemetry_{i}": None for i in range(len(tele))})
+    want.update({f"metadata_{i}": None for i in range(len(meta))})
+    return want
+
+
+def _read(p: Path, where: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    if p.is_dir():
+        raise ResultError(f"{where} is a folder, not a result file")
+    if not p.is_file():
+        raise ResultError(f"{where} does not exist")
+    with open(p, "rb") as fh:
+        if fh.read(2) != b"PK":
+            raise ResultError(f"{where} is not a pegasus result (not an .npz archive)")
+    return _safe_npz.read_members(p, where, HEADER_KEY, lambda h: _members(h, where))
+
+
+STATUSES = ("ok", "diverged")
+
+
+def _check_values(t: np.ndarray, control_rate: float, status: str, where: str) -> None:
+    """Crafted values that would give wrong numbers or a hostile terminal: refused."""
+    if not (np.isfinite(control_rate) and control_rate > 0):
+        raise ResultError(f"{where} has control rate {control_rate!r} (needs a finite rate > 0)")
+    if not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
+        raise ResultError(f"{where}: its times t are not finite and non-decreasing; corrupted")
+    if status not in STATUSES:
+        raise ResultError(f"{where} has status {status[:40]!r} (not one of {STATUSES})")
 
 
 def _get(arrays: dict[str, np.ndarray], key: str, where: str) -> np.ndarray:

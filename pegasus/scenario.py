@@ -26,7 +26,7 @@ from typing import Any, Literal, Union, cast, get_args, get_origin
 import numpy as np
 from numpy.typing import NDArray
 
-from pegasus.errors import PegasusError, ScenarioError
+from pegasus.errors import PegasusError, ScenarioError, SimulationDiverged
 
 if typing.TYPE_CHECKING:
     from pegasus.simulator import IntegratorOptions
@@ -244,18 +244,14 @@ class Scenario:
 
     def to_toml(self) -> str:
         """The scenario as TOML text (round-trips through `from_toml_text`)."""
-        lines = [
-            f"name = {_toml_value(self.name)}",
-            f"description = {_toml_value(self.description)}",
-            "",
-        ]
-        for sec, values in self.to_dict().items():
-            if not isinstance(values, dict):
-                continue
-            lines.append(f"[{sec}]")
-            lines += [f"{k} = {_toml_value(v)}" for k, v in values.items()]
-            lines.append("")
-        return "\n".join(lines)
+        import tomli_w
+
+        doc: dict[str, Any] = {"name": self.name, "description": self.description}
+        doc.update({k: v for k, v in self.to_dict().items() if isinstance(v, dict)})
+        try:  # a real writer: any name (newlines, quotes, control characters) is escaped
+            return tomli_w.dumps(doc)
+        except (TypeError, ValueError) as exc:
+            raise ScenarioError(f"cannot write the scenario as TOML: {exc}") from None
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with dotted-path changes in file units, e.g. ``{"controller.mu": [7, 9, 9]}``.
@@ -351,20 +347,6 @@ def _section_types() -> dict[str, type]:
 
 def _toml_key(field_name: str) -> str:
     return field_name.rstrip("_")
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise ScenarioError(f"cannot write {v!r} to TOML")
 
 
 @functools.cache
@@ -724,31 +706,35 @@ def run_scenario(
     setup = build(scenario, controller=controller, mode=mode)
     sim = scenario.simulation
     t0 = time.perf_counter()
-    result = simulate(
-        setup.robot,
-        q0=setup.q0,
-        v0=setup.v0,
-        duration=duration or sim.duration_s,
-        wall=setup.wall,
-        friction=setup.friction,
-        controller=setup.controller,
-        control_rate=sim.control_rate_hz,
-        torque_disturbance=setup.torque_disturbance,
-        friction_disturbance=setup.friction_disturbance,
-        sensor_noise=setup.sensor_noise,
-        options=options or IntegratorOptions(rtol=sim.rtol, atol=sim.atol),
-    )
+    run_metadata = {
+        "scenario": scenario.name,
+        "scenario_toml": scenario.to_toml(),
+        "controller": setup.kind,
+        "mode": setup.mode,
+        "q_d": setup.q_d.copy(),
+        "force_ref_N": setup.force_ref,
+    }
+    try:
+        result = simulate(
+            setup.robot,
+            q0=setup.q0,
+            v0=setup.v0,
+            duration=duration or sim.duration_s,
+            wall=setup.wall,
+            friction=setup.friction,
+            controller=setup.controller,
+            control_rate=sim.control_rate_hz,
+            torque_disturbance=setup.torque_disturbance,
+            friction_disturbance=setup.friction_disturbance,
+            sensor_noise=setup.sensor_noise,
+            options=options or IntegratorOptions(rtol=sim.rtol, atol=sim.atol),
+        )
+    except SimulationDiverged as exc:  # the partial run keeps what produced it (a saved file)
+        if exc.result is not None:
+            exc.result.metadata.update(run_metadata)
+        raise
     result.info.setdefault("wall_time_s", time.perf_counter() - t0)
-    result.metadata.update(
-        {
-            "scenario": scenario.name,
-            "scenario_toml": scenario.to_toml(),
-            "controller": setup.kind,
-            "mode": setup.mode,
-            "q_d": setup.q_d.copy(),
-            "force_ref_N": setup.force_ref,
-        }
-    )
+    result.metadata.update(run_metadata)
     metrics = closed_loop_metrics(
         result,
         setup.q_d,
