@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +40,11 @@ def add_commands(subparsers: Any) -> None:
     )
     p.add_argument("--overwrite", action="store_true", help="replace an existing table")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--oversubscribe",
+        action="store_true",
+        help="allow more than 4 local workers per core",
+    )
     p.set_defaults(func=cmd_sweep)
 
     p = subparsers.add_parser(
@@ -63,7 +69,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     """``pegasus sweep``."""
     from pegasus.study.sweep import check_workers, load_sweep_spec, run_sweep
 
-    check_workers(args.workers)
+    check_workers(args.workers, args.oversubscribe)
     spec = load_sweep_spec(args.spec)
     res = run_sweep(
         spec,
@@ -73,12 +79,23 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         resume=args.resume,
         overwrite=args.overwrite,
         progress=False if args.no_progress else None,
+        oversubscribe=args.oversubscribe,
     )
     extra = f" and {res.parquet}" if res.parquet else ""
+    torn = f", {res.torn} torn row(s) re-run" if res.torn else ""
     print(
-        f"{res.total} runs ({res.skipped} resumed, {res.ran} run, {res.failed} failed) "
+        f"{res.total} runs ({res.skipped} resumed, {res.ran} run, {res.failed} failed{torn}) "
         f"-> {res.path}{extra}"
     )
+    if res.error_log is not None:
+        print(f"pegasus: warning: unexpected errors, tracebacks in {res.error_log}",
+              file=sys.stderr)
+    if res.rows and res.failed == len(res.rows):
+        first = res.rows[0].get("error", "")
+        raise PegasusError(
+            f"every run of the sweep failed (run 0: {first}); the table {res.path} holds "
+            "the error of each run"
+        )
     return 0
 
 

@@ -42,6 +42,7 @@ import concurrent.futures as cf
 import csv
 import dataclasses
 import hashlib
+import io
 import itertools
 import json
 import math
@@ -55,6 +56,7 @@ from typing import Any
 
 import numpy as np
 
+from pegasus import _safe_io
 from pegasus.errors import (
     OptionalDependencyMissing,
     ParameterError,
@@ -63,6 +65,7 @@ from pegasus.errors import (
     SimulationDiverged,
 )
 from pegasus.scenario import CONTROLLERS, MODES, Scenario, load_scenario
+from pegasus.study import _rows
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -70,6 +73,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 FIXED_COLUMNS = ("run", "run_id", "status", "error")
+TRACEBACK_KEY = "_traceback"  # in a worker's row only: written to <out>.errors.log
 
 
 class SpecError(ScenarioError):
@@ -298,6 +302,7 @@ class SweepSpec:
             if any(p.path == k for p in params):
                 raise SpecError(f"{source}: {k!r} is both in [overrides] and in [parameters]")
         spec = cls(base, params, kind, samples, seed, ctrl, mode, duration, overrides, source)
+        _rows.check_sweep_size(spec.count(), source)
         spec.validate_points()
         return spec
 
@@ -307,16 +312,26 @@ class SweepSpec:
         return self.base.replace(**self.overrides) if self.overrides else self.base
 
     def context(self) -> dict[str, Any]:
-        """What besides the parameters defines a run (part of its id)."""
+        """What besides the parameters defines a run (part of its id): the scenario text, the
+        robot files' bytes and the pegasus version (`_rows.inputs_digest`), the overrides."""
         return {
-            "base": hashlib.sha256(self.scenario.to_toml().encode()).hexdigest()[:16],
+            "inputs": _rows.inputs_digest(self.scenario),
             "controller": self.controller,
             "mode": self.mode,
             "duration_s": self.duration_s,
         }
 
-    def expand(self) -> list[RunPoint]:
-        """The runs, in index order (grid: cartesian product in the order of the file).
+    def count(self) -> int:
+        """How many points the spec draws (before duplicates are dropped), without building
+        them."""
+        if self.kind == "random":
+            return int(self.samples or 0)
+        return math.prod(
+            len(p.values) if p.values is not None else int(p.num or 0) for p in self.parameters
+        )
+
+    def iter_points(self) -> Iterator[RunPoint]:
+        """The runs, lazily, in index order (grid: cartesian product in the file's order).
 
         A random sweep draws ``samples`` points from ``numpy.random.default_rng(seed)``,
         parameter by parameter in file order; identical points (possible with choices) are
@@ -327,11 +342,10 @@ class SweepSpec:
             combos = itertools.product(*(p.grid_values() for p in self.parameters))
         else:
             rng = np.random.default_rng(self.seed)
-            combos = [
+            combos = (
                 tuple(p.draw(rng) for p in self.parameters) for _ in range(int(self.samples or 0))
-            ]
+            )
         ctx = self.context()
-        points: list[RunPoint] = []
         seen: set[str] = set()
         for combo in combos:
             params = {p.path: v for p, v in zip(self.parameters, combo, strict=True)}
@@ -339,20 +353,47 @@ class SweepSpec:
             if rid in seen:
                 continue
             seen.add(rid)
-            points.append(RunPoint(len(points), rid, params))
-        return points
+            yield RunPoint(len(seen) - 1, rid, params)
+
+    def expand(self) -> list[RunPoint]:
+        """`iter_points` as a list."""
+        return list(self.iter_points())
 
     def validate_points(self) -> None:
-        """Apply every point to the scenario (no simulation) so bad values fail first."""
+        """Apply the points to the scenario (no simulation) so bad values fail first.
+
+        Up to `FULL_CHECK` points, every point; beyond, every value of every axis alone (a
+        range: its ends) and the first point, so a million-point spec is checked in
+        milliseconds; an invalid combination then becomes that run's error row.
+        """
         base = self.scenario
-        for pt in self.expand():
+        if self.count() <= FULL_CHECK:
+            points: Iterable[RunPoint] = self.iter_points()
+        else:
+            points = itertools.chain(itertools.islice(self.iter_points(), 1), (
+                RunPoint(-1, "", {p.path: v})
+                for p in self.parameters for v in _axis_probe(p)))
+        for pt in points:
             try:
                 base.replace(**pt.params)
             except ScenarioError as exc:
+                what = f"run {pt.index}" if pt.index >= 0 else "value"
                 raise SpecError(
-                    f"{self.source}: run {pt.index} {_short(pt.params)} is not a valid "
+                    f"{self.source}: {what} {_short(pt.params)} is not a valid "
                     f"scenario: {exc}"
                 ) from None
+
+
+FULL_CHECK = 1000  # points validated one by one at load time, at most
+
+
+def _axis_probe(p: ParamSpec) -> list[Any]:
+    """The values of one axis that stand for all of them in a check (a range: its ends)."""
+    if p.values is not None:
+        return list(p.values)
+    assert p.low is not None and p.high is not None
+    ends = [p._cast(p.low), p._cast(p.high)]
+    return ends if p.size is None else [[x] * p.size for x in ends]
 
 
 def load_sweep_spec(path: str | Path) -> SweepSpec:
@@ -495,6 +536,16 @@ def run_point(task: dict[str, Any]) -> dict[str, Any]:
     except PegasusError as exc:
         row.update(status="error", error=f"{type(exc).__name__}: {_one_line(exc)}")
         return row
+    except Exception as exc:  # noqa: BLE001 - a bug must not abort the sweep: an error row
+        import traceback
+
+        row.update(
+            status="error",
+            error=f"internal error {type(exc).__name__}: {_one_line(exc)} (a pegasus bug: "
+            "traceback in the sweep's .errors.log; please report it)",
+        )
+        row[TRACEBACK_KEY] = traceback.format_exc()
+        return row
     metrics.pop("status", None)
     for k in TIMING_KEYS:
         metrics.pop(k, None)
@@ -539,21 +590,34 @@ class ExecutorHandle:
             c()
 
 
-def check_workers(workers: int | None) -> None:
-    """Raise `ParameterError` unless ``workers`` is None or an integer >= 1."""
+WORKERS_PER_CORE = 4  # local worker processes per core, at most, without oversubscribe
+
+
+def check_workers(workers: int | None, oversubscribe: bool = False) -> None:
+    """Raise `ParameterError` unless ``workers`` is None or an integer in 1 ..
+    `WORKERS_PER_CORE` x cores (any integer >= 1 with ``oversubscribe``)."""
     if workers is None:
         return
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ParameterError(f"the worker count must be an integer >= 1, got {workers!r}")
+    cap = WORKERS_PER_CORE * (os.cpu_count() or 1)
+    if workers > cap and not oversubscribe:
+        raise ParameterError(
+            f"--workers {workers} is more than {WORKERS_PER_CORE} per core ({cap} on this "
+            f"machine): each worker is a process of ~150 MB; pass --oversubscribe to start "
+            "them anyway"
+        )
 
 
-def make_executor(workers: int | None = None, scheduler: str | None = None) -> ExecutorHandle:
+def make_executor(
+    workers: int | None = None, scheduler: str | None = None, oversubscribe: bool = False
+) -> ExecutorHandle:
     """The executor of a sweep or a tuning run.
 
     A local process pool (``workers`` processes, default os.cpu_count()), an in-process
     executor for ``workers = 1``, or a dask.distributed executor for a scheduler address.
     """
-    check_workers(workers)
+    check_workers(workers, oversubscribe)
     if scheduler is not None:
         try:
             from dask.distributed import Client
@@ -591,31 +655,44 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> E
 
 # ------------------------------------------------------------------------------ table
 class ResultTable:
-    """A CSV file of sweep rows, appended and flushed row by row.
+    """A CSV file of sweep rows, appended, flushed and fsynced row by row.
 
-    A row with new columns rewrites the file with the extended header (columns are only
-    added). `finalize` rewrites it sorted by ``run``, through a temporary file and
-    `os.replace`, so the file is always a valid CSV.
+    Every row ends with ``row_sha``, the checksum of its cells (`pegasus.study._rows`), so a
+    row torn by a kill or a full disk is detected on reading (`dropped` counts them) and
+    re-run. A row with new columns rewrites the file with the extended header (columns are
+    only added). `finalize` rewrites it sorted by ``run`` with a canonical column order,
+    through a temporary file and `os.replace`, so the file is always a valid CSV.
     """
 
     def __init__(self, path: str | Path, columns: Iterable[str] = FIXED_COLUMNS) -> None:
         self.path = Path(path)
-        self.columns: list[str] = list(columns)
+        self.columns: list[str] = _rows.canonical_columns(columns, list(FIXED_COLUMNS))
         self.rows: list[dict[str, Any]] = []
+        self.dropped = 0
 
     @classmethod
     def read(cls, path: str | Path) -> ResultTable:
-        """Load an existing table (cells as strings)."""
+        """Load an existing table (cells as strings); torn or altered rows are dropped."""
         p = Path(path)
+        if p.is_dir():
+            raise SpecError(f"{str(p)!r} is a folder, not a sweep results table")
         table = cls(p)
-        with p.open(newline="") as fh:
-            reader = csv.DictReader(fh)
-            if reader.fieldnames is None or "run_id" not in reader.fieldnames:
-                raise SpecError(f"{str(p)!r} is not a sweep results table (no run_id column)")
-            table.columns = list(reader.fieldnames)
-            for row in reader:
-                if row.get("run_id"):
-                    table.rows.append(dict(row))
+        try:
+            with p.open(newline="") as fh:
+                reader = csv.DictReader(fh)
+                if reader.fieldnames is None or "run_id" not in reader.fieldnames:
+                    raise SpecError(f"{str(p)!r} is not a sweep results table (no run_id column)")
+                table.columns = list(reader.fieldnames)
+                sealed = _rows.ROW_SHA in table.columns
+                for row in reader:
+                    if sealed and not _rows.is_sealed(row):
+                        table.dropped += 1
+                    elif row.get("run_id"):
+                        table.rows.append(dict(row))
+        except (UnicodeDecodeError, csv.Error) as exc:
+            raise SpecError(f"{str(p)!r} is not a readable CSV table ({exc})") from None
+        if not sealed:  # a table of an older pegasus: no checksums; its ids differ anyway
+            table.columns = _rows.canonical_columns(table.columns, list(FIXED_COLUMNS))
         return table
 
     def start(self) -> None:
@@ -623,32 +700,36 @@ class ResultTable:
         self._rewrite(self.rows)
 
     def add(self, row: dict[str, Any]) -> None:
-        """Append one row and flush; rewrite the file if the row has new columns."""
-        self.rows.append(row)
-        new = [k for k in row if k not in self.columns]
+        """Append one row, flush and fsync; rewrite the file if the row has new columns."""
+        cells = _rows.seal(row)
+        self.rows.append(cells)
+        new = [k for k in cells if k not in self.columns]
         if new:
-            self.columns += new
+            self.columns = _rows.canonical_columns(self.columns + new, list(FIXED_COLUMNS))
             self._rewrite(self.rows)
             return
         with self.path.open("a", newline="") as fh:
-            csv.DictWriter(fh, self.columns, restval="").writerow(row)
+            csv.DictWriter(fh, self.columns, restval="").writerow(cells)
             fh.flush()
+            os.fsync(fh.fileno())
 
-    def finalize(self) -> None:
-        """Rewrite the file sorted by run index."""
+    def finalize(self, lead: list[str]) -> None:
+        """Rewrite the file sorted by run index, ``lead`` columns first (a canonical order:
+        the same rows give the same file whatever order they came in)."""
         self.rows.sort(key=lambda r: int(r["run"]))
+        rest: dict[str, None] = {}
+        for r in self.rows:
+            rest.update(dict.fromkeys(r))
+        self.columns = _rows.canonical_columns(rest, list(FIXED_COLUMNS) + lead)
         self._rewrite(self.rows)
 
     def _rewrite(self, rows: list[dict[str, Any]]) -> None:
+        text = io.StringIO(newline="")
+        w = csv.DictWriter(text, self.columns, restval="")
+        w.writeheader()
+        w.writerows(_rows.seal(r) for r in rows)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        with tmp.open("w", newline="") as fh:
-            w = csv.DictWriter(fh, self.columns, restval="")
-            w.writeheader()
-            w.writerows(rows)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, self.path)
+        _safe_io.atomic_write(self.path, text.getvalue().encode())
 
 
 def write_parquet(csv_path: str | Path) -> Path | None:
@@ -675,6 +756,8 @@ class SweepResult:
     ran: int
     failed: int
     parquet: Path | None = None
+    torn: int = 0  # rows of a resumed table that were torn (checksum mismatch) and re-run
+    error_log: Path | None = None  # tracebacks of runs that hit an unexpected exception
 
 
 def _use_progress(progress: bool | None) -> bool:
@@ -694,6 +777,7 @@ def run_sweep(
     overwrite: bool = False,
     progress: bool | None = None,
     parquet: bool = True,
+    oversubscribe: bool = False,
 ) -> SweepResult:
     """Run every point of ``spec`` and write the results table ``out`` (CSV).
 
@@ -709,30 +793,58 @@ def run_sweep(
         overwrite: replace an existing ``out``.
         progress: a tqdm progress bar on stderr (None: only if stderr is a terminal).
         parquet: also write ``out`` with suffix .parquet when pyarrow is installed.
+        oversubscribe: allow more than `WORKERS_PER_CORE` local workers per core.
+
+    The output is locked (``out.lock`` beside it) for the whole sweep: a second sweep on the
+    same output fails at once instead of mixing its rows in.
     """
-    check_workers(workers)
+    check_workers(workers, oversubscribe)
     path = Path(out)
-    points = spec.expand()
-    ids = {p.run_id for p in points}
+    if path.is_dir():
+        raise SpecError(f"--out {str(path)!r} is a folder; give a CSV file name")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with _safe_io.exclusive_lock(path):  # a second sweep on this output fails at once
+        return _run_sweep_locked(spec, path, workers, scheduler, executor, resume, overwrite,
+                                 progress, parquet, oversubscribe)
+
+
+def _run_sweep_locked(
+    spec: SweepSpec,
+    path: Path,
+    workers: int | None,
+    scheduler: str | None,
+    executor: cf.Executor | None,
+    resume: bool,
+    overwrite: bool,
+    progress: bool | None,
+    parquet: bool,
+    oversubscribe: bool,
+) -> SweepResult:
+    index = {p.run_id: p.index for p in spec.iter_points()}
+    total = len(index)
+    dropped = 0
     if path.exists() and resume:
         table = ResultTable.read(path)
-        foreign = [r["run_id"] for r in table.rows if r["run_id"] not in ids]
+        dropped = table.dropped
+        foreign = [r["run_id"] for r in table.rows if r["run_id"] not in index]
         if foreign:
             raise SpecError(
                 f"--resume: {str(path)!r} has {len(foreign)} row(s) whose run ids are not in "
-                f"this spec (e.g. {foreign[0]}); it was written by another spec"
+                f"this spec (e.g. {foreign[0]}): it was written by another spec, or the "
+                "scenario, its URDF or the pegasus version changed since; use --overwrite"
             )
+        for r in table.rows:  # run numbers come from this spec's points (an extended grid)
+            r["run"] = str(index[r["run_id"]])
     elif path.exists() and not overwrite:
         raise SpecError(
             f"{str(path)!r} exists; pass --resume to continue it or --overwrite to replace it"
         )
     else:
-        table = ResultTable(path, list(FIXED_COLUMNS) + _param_columns(points))
+        table = ResultTable(path, list(FIXED_COLUMNS) + _param_columns(spec))
     done = {r["run_id"] for r in table.rows}
-    todo = [p for p in points if p.run_id not in done]
-    table.start()
+    del index
     base_toml = spec.scenario.to_toml()
-    tasks = [
+    tasks = (
         {
             "index": p.index,
             "run_id": p.run_id,
@@ -742,23 +854,33 @@ def run_sweep(
             "mode": spec.mode,
             "duration": spec.duration_s,
         }
-        for p in todo
-    ]
-    failed = 0
-    handle = None if executor is not None else make_executor(workers, scheduler)
+        for p in spec.iter_points()
+        if p.run_id not in done
+    )
+    n_todo = total - len(done)
+    # the executor first: a scheduler that cannot be reached leaves the output untouched
+    handle = None if executor is not None else make_executor(workers, scheduler, oversubscribe)
     ex = executor if executor is not None else handle.executor  # type: ignore[union-attr]
+    table.start()
     from tqdm import tqdm  # type: ignore[import-untyped, unused-ignore]
 
     bar = tqdm(
-        total=len(tasks),
+        total=n_todo,
         desc="sweep",
         unit="run",
         disable=not _use_progress(progress),
         dynamic_ncols=True,
     )
+    failed = 0
     cancelled = False
+    log = path.with_name(path.name + ".errors.log")
     try:
-        for row in _results(ex, tasks, lazy=handle is not None and handle.lazy):
+        window = 4 * max(1, workers or os.cpu_count() or 1)
+        for row in _results(ex, tasks, lazy=handle is not None and handle.lazy, window=window):
+            tb = row.pop(TRACEBACK_KEY, None)
+            if tb:
+                with log.open("a") as fh:
+                    fh.write(f"run {row['run']} (run_id {row['run_id']}):\n{tb}\n")
             table.add(row)
             failed += row["status"] != "ok"
             bar.update(1)
@@ -770,30 +892,43 @@ def run_sweep(
         bar.close()
         if handle is not None:
             handle.close(cancel=cancelled)
-    table.finalize()
+    table.finalize(_param_columns(spec))
     pq_path = write_parquet(path) if parquet else None
     return SweepResult(
         path,
         table.rows,
-        total=len(points),
-        skipped=len(points) - len(todo),
-        ran=len(todo),
+        total=total,
+        skipped=total - n_todo,
+        ran=n_todo,
         failed=sum(r["status"] != "ok" for r in table.rows),
         parquet=pq_path,
+        torn=dropped,
+        error_log=log if log.exists() else None,
     )
 
 
-def _results(ex: cf.Executor, tasks: list[dict[str, Any]], lazy: bool) -> Iterator[dict[str, Any]]:
+def _results(
+    ex: cf.Executor, tasks: Iterable[dict[str, Any]], lazy: bool, window: int = 64
+) -> Iterator[dict[str, Any]]:
+    """Rows in completion order; at most ``window`` tasks are submitted and not yet done
+    (points are built as they are needed, not all before the first run)."""
     if lazy:  # in-process: run one at a time so rows are flushed as they finish
         for t in tasks:
             yield run_point(t)
         return
-    futures = [ex.submit(run_point, t) for t in tasks]
+    it = iter(tasks)
+    pending: set[cf.Future[Any]] = set()
     try:
-        for fut in cf.as_completed(futures):
-            yield _result(fut)
+        while True:
+            for t in itertools.islice(it, window - len(pending)):
+                pending.add(ex.submit(run_point, t))
+            if not pending:
+                return
+            done, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+            for fut in done:
+                yield _result(fut)
     finally:
-        for fut in futures:
+        for fut in pending:
             fut.cancel()
 
 
@@ -812,11 +947,10 @@ def _map(ex: cf.Executor, fn: Callable[[Any], Any], items: list[Any]) -> list[An
     return [_result(f) for f in [ex.submit(fn, x) for x in items]]
 
 
-def _param_columns(points: list[RunPoint]) -> list[str]:
-    cols: list[str] = []
-    for p in points[:1]:
-        cols += list(flatten_row(p.params))
-    return cols
+def _param_columns(spec: SweepSpec) -> list[str]:
+    for p in itertools.islice(spec.iter_points(), 1):
+        return list(flatten_row(p.params))
+    return []
 
 
 def read_table(path: str | Path) -> list[dict[str, Any]]:
