@@ -325,6 +325,19 @@ class Scenario:
                 f"disturbances.w0_seed must be an integer >= 0, got {self.disturbances.w0_seed}"
             )
         _sample_budget("simulation.duration_s", s.duration_s, s.control_rate_hz)
+        dup = sorted({j for j in self.robot.locked_joints if self.robot.locked_joints.count(j) > 1})
+        if dup:
+            raise ScenarioError(
+                f"robot.locked_joints lists {', '.join(map(repr, dup))} more than once; "
+                "name each joint once"
+            )
+        if self.reference.posture_weight < 0:
+            raise ScenarioError("reference.posture_weight must be >= 0 m^2/rad^2")
+        cp = self.reference.contact_point_m
+        if cp is not None and len(cp) != 3:
+            raise ScenarioError(
+                f"reference.contact_point_m must be 3 numbers [x, y, z] in m, got {len(cp)}"
+            )
         if self.robot.model == "urdf" and self.robot.urdf is None:
             raise ScenarioError("robot.model = 'urdf' needs robot.urdf = 'path/to.urdf'")
         if self.robot.model != "pegasus" and self.robot.tip_frame is None:

@@ -167,10 +167,15 @@ def desired_configuration(
     if contact_point is None:
         c = p0 - wall.gap(p0) * wall.n
     else:
-        c = np.asarray(contact_point, dtype=float).reshape(3)
+        c = as_vector("contact_point", contact_point, 3)
         c = c - float(wall.n @ (c - wall.p)) * wall.n  # onto the plane
     target = c - wall.desired_penetration(F) * wall.n
-    sw = math.sqrt(posture_weight)
+    w = posture_weight
+    if isinstance(w, bool) or not isinstance(w, int | float) or not (math.isfinite(w) and w >= 0):
+        raise ParameterError(
+            f"posture_weight must be a finite number >= 0 m^2/rad^2, got {posture_weight!r}"
+        )
+    sw = math.sqrt(w)
     lower, upper = _model_bounds(robot)
     x0 = np.clip(q0, lower + 1e-9, upper - 1e-9)
 

@@ -22,6 +22,7 @@ import logging
 import math
 import os
 import sys
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,7 +33,13 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from pegasus.dynamics.coordinates import CoordinateMap
-from pegasus.errors import FrameNotFound, ModelError, ModelFileNotFound, ShapeError
+from pegasus.errors import (
+    FrameNotFound,
+    ModelError,
+    ModelFileNotFound,
+    ParameterError,
+    ShapeError,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -56,9 +63,13 @@ def as_vector(name: str, x: ArrayLike, n: int) -> FloatArray:
         if math.isfinite(float(x @ x)):
             return x
     try:
-        arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError(f"{name} must be numeric with shape ({n},): {exc}") from None
+        raw = np.asarray(x)
+        if raw.dtype.kind not in "iuf":  # complex, strings, booleans, objects: no silent cast
+            raise TypeError(f"got an array of {raw.dtype}")
+        arr = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError, RecursionError, OverflowError) as exc:
+        msg = " ".join(str(exc).split())[:200]
+        raise ShapeError(f"{name} must be real numbers with shape ({n},): {msg}") from None
     if arr.shape != (n,):
         if arr.size == n and arr.ndim <= 2:
             arr = arr.reshape(n)
@@ -129,7 +140,7 @@ class RobotModel:
             raise ModelError(f"gravity must be a finite magnitude >= 0 m/s^2, got {gravity}")
         self.model = model
         self.model.gravity.linear = np.array([0.0, 0.0, -float(gravity)])
-        self.data = model.createData()
+        self._tls = threading.local()  # Pinocchio data per thread (see `data`)
         self.name = name or model.name or "robot"
         self.n = int(model.nv)
         if coordinates is None:
@@ -308,6 +319,28 @@ class RobotModel:
             package_dirs=self.package_dirs,
         )
 
+    # ----------------------------------------------------------------- threads
+    @property
+    def data(self) -> Any:
+        """This thread's Pinocchio data (workspace of every algorithm call).
+
+        Each thread gets its own, created on first use, so threads that share one
+        `RobotModel` (a thread pool, dask threads) never overwrite each other's kinematics.
+        """
+        d = getattr(self._tls, "data", None)
+        if d is None:
+            d = self._tls.data = self.model.createData()
+        return d
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state.pop("_tls", None)  # thread-local workspaces are not state
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._tls = threading.local()
+
     # ----------------------------------------------------------------- dynamics, eq (1)
     def _q(self, q: ArrayLike) -> FloatArray:
         return np.asarray(self.coordinates.to_urdf(as_vector("q", q, self.n)))
@@ -369,7 +402,14 @@ class RobotModel:
             self._v(v),
             np.asarray(self.coordinates.force_to_urdf(tau_m)),
         )
-        return np.asarray(self.coordinates.from_urdf(np.array(a_u)))
+        a = np.asarray(self.coordinates.from_urdf(np.array(a_u)))
+        if not np.all(np.isfinite(a)):
+            raise ParameterError(
+                f"forward_dynamics overflowed: finite inputs (|tau| up to "
+                f"{float(np.max(np.abs(tau_m))):.3g} N m) gave non-finite accelerations; "
+                "pass torques and velocities of a physical size"
+            )
+        return a
 
     # ----------------------------------------------------------------- energy
     def kinetic_energy(self, q: ArrayLike, v: ArrayLike) -> float:

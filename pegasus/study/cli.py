@@ -184,26 +184,57 @@ def cmd_heatmap(args: argparse.Namespace) -> int:
     return 0
 
 
+MAX_CELLS = 12  # distinct values per heatmap axis; a continuous axis is binned beyond
+
+
 def heatmap_grid(
     rows: list[dict[str, Any]], x: str, y: str, metric: str
 ) -> tuple[list[list[float]], list[Any], list[Any]]:
-    """Mean of ``metric`` per (y, x) cell (rows failed or without a value are left out: NaN)."""
-    xs = sorted({r[x] for r in rows if r[x] is not None}, key=_sort_key)
-    ys = sorted({r[y] for r in rows if r[y] is not None}, key=_sort_key)
-    if not xs or not ys:
-        raise PegasusError(f"columns {x!r} and {y!r} have no values")
+    """Mean of ``metric`` per (y, x) cell (rows failed or without a value are left out: NaN).
+
+    An axis with more than `MAX_CELLS` distinct numbers (a random sweep) is cut into
+    `MAX_CELLS` equal bins (log-spaced if its values are positive and span more than two
+    decades), labelled by their centres; other axes keep one cell per value.
+    """
+    xs, xkey = _axis(rows, x)
+    ys, ykey = _axis(rows, y)
     sums: dict[tuple[Any, Any], list[float]] = {}
     for r in rows:
         v = r.get(metric)
         if isinstance(v, bool):
             v = float(v)
-        if isinstance(v, int | float):
-            sums.setdefault((r[y], r[x]), []).append(float(v))
+        if isinstance(v, int | float) and r[x] is not None and r[y] is not None:
+            sums.setdefault((ykey(r[y]), xkey(r[x])), []).append(float(v))
     grid = [
         [float(sum(c) / len(c)) if (c := sums.get((yy, xx))) else math.nan for xx in xs]
         for yy in ys
     ]
     return grid, xs, ys
+
+
+def _axis(rows: list[dict[str, Any]], col: str) -> tuple[list[Any], Any]:
+    """The axis labels of a column and the map from a cell value to its label."""
+    import numpy as np
+
+    vals = {r[col] for r in rows if r[col] is not None}
+    if not vals:
+        raise PegasusError(f"column {col!r} has no values")
+    nums = [v for v in vals if isinstance(v, int | float) and not isinstance(v, bool)]
+    if len(vals) <= MAX_CELLS or len(nums) != len(vals):
+        labels = sorted(vals, key=_sort_key)
+        return labels, lambda v: v
+    arr = np.array(nums, dtype=float)
+    lo, hi = float(arr.min()), float(arr.max())
+    log = lo > 0 and hi / lo > 100
+    edges = np.geomspace(lo, hi, MAX_CELLS + 1) if log else np.linspace(lo, hi, MAX_CELLS + 1)
+    centres = np.sqrt(edges[:-1] * edges[1:]) if log else 0.5 * (edges[:-1] + edges[1:])
+    labels = [float(c) for c in centres]
+
+    def key(v: Any) -> Any:
+        i = int(np.clip(np.searchsorted(edges, float(v), side="right") - 1, 0, MAX_CELLS - 1))
+        return labels[i]
+
+    return labels, key
 
 
 def _sort_key(v: Any) -> tuple[int, Any]:
