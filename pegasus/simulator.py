@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pegasus._budget import check_run_memory
 from pegasus.control.base import Controller, Measurement, ZeroTorque
 from pegasus.dynamics.contact import Wall
 from pegasus.dynamics.friction import DahlFriction
@@ -168,8 +169,41 @@ class IntegratorOptions:
             val = getattr(self, name)
             if not (isinstance(val, int | float) and math.isfinite(val) and val > 0):
                 raise ParameterError(f"integrator {name} must be a finite number > 0, got {val!r}")
-        if self.max_step is not None and not (self.max_step > 0):
-            raise ParameterError(f"max_step must be > 0 s, got {self.max_step}")
+        if self.max_step is not None and not (_real(self.max_step) and self.max_step > 0):
+            raise ParameterError(f"max_step must be > 0 s, got {self.max_step!r}")
+        m = self.max_rhs_evaluations
+        if m is not None and not (_real(m) and m >= 1 and m == m and m != math.inf):
+            raise ParameterError(
+                f"max_rhs_evaluations must be a number >= 1 (or None: unlimited), got {m!r}"
+            )
+        w = self.max_wall_time
+        if w is not None and not (_real(w) and math.isfinite(w) and w > 0):
+            raise ParameterError(
+                f"max_wall_time must be a finite number of seconds > 0 (or None), got {w!r}"
+            )
+        for name in ("compiled_controller", "generated_dynamics"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(f"{name} must be True or False, got {getattr(self, name)!r}")
+
+
+def _real(x: object) -> bool:
+    """A real number (int or float, numpy ones too), not a bool."""
+    return isinstance(x, int | float | np.integer | np.floating) and not isinstance(
+        x, bool | np.bool_)
+
+
+def _check_limits(robot: RobotModel, q0: FloatArray) -> None:
+    """q0 inside the URDF joint limits (1e-9 rad or m of slack), or a `ParameterError`."""
+    qu = np.asarray(robot.to_urdf_coordinates(q0))
+    lo = np.asarray(robot.model.lowerPositionLimit)[: robot.n]
+    hi = np.asarray(robot.model.upperPositionLimit)[: robot.n]
+    bad = [i for i in range(robot.n) if lo[i] < hi[i] and not lo[i] - 1e-9 <= qu[i] <= hi[i] + 1e-9]
+    if bad:
+        i = bad[0]
+        raise ParameterError(
+            f"q0 puts joint {robot.joint_names[i]!r} at {qu[i]:.6g} (URDF coordinates), outside "
+            f"its limits [{lo[i]:.6g}, {hi[i]:.6g}]; start inside the limits"
+        )
 
 
 @dataclass
@@ -305,11 +339,12 @@ def simulate(
     q0 = as_vector("q0", q0, n)
     v0 = np.zeros(n) if v0 is None else as_vector("v0", v0, n)
     z0a = np.zeros(n) if z0 is None else as_vector("z0", z0, n)
-    if not (isinstance(duration, int | float) and math.isfinite(duration) and duration > 0):
+    if not (_real(duration) and math.isfinite(duration) and duration > 0):
         raise ParameterError(f"duration must be a finite number of seconds > 0, got {duration!r}")
-    if not (
-        isinstance(control_rate, int | float) and math.isfinite(control_rate) and control_rate > 0
-    ):
+    if not (_real(t0) and math.isfinite(t0)):
+        raise ParameterError(f"t0 must be a finite time [s], got {t0!r}")
+    _check_limits(robot, q0)
+    if not (_real(control_rate) and math.isfinite(control_rate) and control_rate > 0):
         raise ParameterError(
             f"control_rate must be a finite rate > 0 Hz, got {control_rate!r} (1 kHz is the "
             "paper's rig)"
@@ -320,6 +355,7 @@ def simulate(
             f"control samples (more than {MAX_CONTROL_SAMPLES:.0e}); shorten the run or lower "
             "the rate"
         )
+    check_run_memory(float(duration), float(control_rate), n)
     opts = options or IntegratorOptions()
     if controller is None:
         controller = ZeroTorque(n)
@@ -376,7 +412,8 @@ class _Run:
         self.control_rate = control_rate
         self.Ts = 1.0 / control_rate
         self.h_max = min(opts.max_step or self.Ts, self.Ts)
-        self.n_samples = int(math.floor(duration * control_rate + 1e-9))
+        # a last partial period is kept: its end is the last sample (`_sample_time` snaps)
+        self.n_samples = int(math.ceil(duration * control_rate - 1e-9))
         # the compiled loop returns every slice_steps steps so the wall-clock budget is checked
         self.slice_steps = -1 if opts.max_wall_time is None else 200
         self.t0, self.t_end = t0, t0 + duration
