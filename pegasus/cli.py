@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
@@ -442,20 +443,49 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_BAD_INPUT
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        try:
+            status = int(args.func(args))
+        except BrokenPipeError:  # `pegasus model | head`: the reader is gone, stop quietly
+            _silence_stdout()
+            return EXIT_BROKEN_PIPE
+        except SimulationDiverged as exc:
+            return _fail(f"simulation diverged: {_one_line(exc)}", caught, EXIT_DIVERGED)
+        except (PegasusError, OSError, ValueError, RecursionError) as exc:
+            return _fail(_one_line(exc), caught, EXIT_BAD_INPUT)
+        except KeyboardInterrupt:
+            print("pegasus: interrupted", file=sys.stderr)
+            return 130
+    for w in _unique(caught):  # one line each, no source line
+        print(f"pegasus: warning: {w}", file=sys.stderr)
+    return status
+
+
+EXIT_BROKEN_PIPE = 141  # as a process killed by SIGPIPE (128 + 13)
+
+
+def _unique(caught: list[warnings.WarningMessage]) -> list[str]:
+    return list(dict.fromkeys(_clean(" ".join(str(w.message).split())) for w in caught))
+
+
+def _fail(message: str, caught: list[warnings.WarningMessage], status: int) -> int:
+    """The error line, with the warnings that came before it folded in (one line)."""
+    notes = _unique(caught)
+    extra = f" (after warning: {'; '.join(notes)})" if notes else ""
+    print(f"pegasus: error: {message}{extra}", file=sys.stderr)
+    return status
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush does not fail again."""
+    import os
+
     try:
-        return int(args.func(args))
-    except SimulationDiverged as exc:
-        print(f"pegasus: error: simulation diverged: {_one_line(exc)}", file=sys.stderr)
-        return EXIT_DIVERGED
-    except PegasusError as exc:
-        print(f"pegasus: error: {_one_line(exc)}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except (OSError, ValueError) as exc:
-        print(f"pegasus: error: {_one_line(exc)}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("pegasus: interrupted", file=sys.stderr)
-        return 130
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 def _one_line(exc: BaseException) -> str:

@@ -187,12 +187,18 @@ class Scenario:
     def from_toml(cls, path: str | Path) -> Scenario:
         """Read and validate a scenario file."""
         p = Path(path)
+        if p.is_dir():
+            raise ScenarioError(f"scenario file {str(p)!r} is a folder; give a .toml file")
         if not p.is_file():
             raise ScenarioError(f"scenario file {str(p)!r} does not exist")
         try:
             data = tomllib.loads(p.read_text())
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise ScenarioError(f"scenario file {str(p)!r} is not valid TOML: {exc}") from None
+        except RecursionError:
+            raise ScenarioError(
+                f"scenario file {str(p)!r} nests arrays or tables too deeply; not a scenario"
+            ) from None
         return cls.from_dict(data, source=str(p))
 
     @classmethod
@@ -202,6 +208,8 @@ class Scenario:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise ScenarioError(f"scenario text is not valid TOML: {exc}") from None
+        except RecursionError:
+            raise ScenarioError("scenario text nests arrays or tables too deeply") from None
         return cls.from_dict(data)
 
     @classmethod
@@ -394,8 +402,14 @@ def _coerce(raw: Any, tp: Any, where: str) -> Any:
         return tuple(_coerce(x, elem, where) for x in raw)
     if tp is float:
         if isinstance(raw, bool) or not isinstance(raw, int | float):
-            raise ScenarioError(f"{where} must be a number, got {raw!r}")
-        x = float(raw)
+            raise ScenarioError(f"{where} must be a number, got {raw!r:.40}")
+        try:
+            x = float(raw)
+        except OverflowError:  # an integer of hundreds of digits
+            raise ScenarioError(
+                f"{where} is an integer of {len(str(abs(raw)))} digits, beyond any float; "
+                "give a number below 1e308"
+            ) from None
         if not math.isfinite(x):
             raise ScenarioError(f"{where} must be finite, got {raw!r}")
         return x

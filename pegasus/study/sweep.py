@@ -412,12 +412,16 @@ def _short(params: dict[str, Any]) -> str:
 
 
 def _read_toml(p: Path) -> dict[str, Any]:
+    if p.is_dir():
+        raise SpecError(f"spec file {str(p)!r} is a folder; give a .toml file")
     if not p.is_file():
         raise SpecError(f"spec file {str(p)!r} does not exist")
     try:
         return tomllib.loads(p.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise SpecError(f"spec file {str(p)!r} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise SpecError(f"spec file {str(p)!r} nests arrays or tables too deeply") from None
 
 
 def _only_keys(data: Any, allowed: set[str], where: str) -> None:
