@@ -193,8 +193,9 @@ def heatmap_grid(
     """Mean of ``metric`` per (y, x) cell (rows failed or without a value are left out: NaN).
 
     An axis with more than `MAX_CELLS` distinct numbers (a random sweep) is cut into
-    `MAX_CELLS` equal bins (log-spaced if its values are positive and span more than two
-    decades), labelled by their centres; other axes keep one cell per value.
+    `MAX_CELLS` equal bins, labelled by their centres (log-spaced bins if its values are
+    positive, span more than two decades and their median is nearer the geometric than the
+    arithmetic middle, as for a ``log = true`` range); other axes keep one cell per value.
     """
     xs, xkey = _axis(rows, x)
     ys, ykey = _axis(rows, y)
@@ -225,7 +226,10 @@ def _axis(rows: list[dict[str, Any]], col: str) -> tuple[list[Any], Any]:
         return labels, lambda v: v
     arr = np.array(nums, dtype=float)
     lo, hi = float(arr.min()), float(arr.max())
-    log = lo > 0 and hi / lo > 100
+    log = False
+    if lo > 0 and hi / lo > 100:  # log bins if the values look log-spaced: the median is
+        med = float(np.median(arr))  # nearer the geometric than the arithmetic mid-range
+        log = abs(math.log(med / math.sqrt(lo * hi))) < abs(math.log(med / (0.5 * (lo + hi))))
     edges = np.geomspace(lo, hi, MAX_CELLS + 1) if log else np.linspace(lo, hi, MAX_CELLS + 1)
     centres = np.sqrt(edges[:-1] * edges[1:]) if log else 0.5 * (edges[:-1] + edges[1:])
     labels = [float(c) for c in centres]
