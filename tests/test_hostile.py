@@ -377,3 +377,217 @@ def test_heatmap_bins_a_log_spaced_axis_in_decades():
     np.testing.assert_allclose(ratios, ratios[0], rtol=1e-9)  # equal ratios: log bins
     counts = np.bincount([labels.index(key(v)) for v in k], minlength=MAX_CELLS)
     assert counts.min() > 0.5 * len(k) / MAX_CELLS
+
+
+# ----------------------------------------------------------------------------- 4-8: sweeps
+def _spec(params: dict, **sweep):
+    from pegasus.study.sweep import SweepSpec
+
+    return SweepSpec.from_dict({"sweep": {"duration_s": 0.05, **sweep}, "parameters": params})
+
+
+@pytest.fixture(scope="module")
+def fresh_table(tmp_path_factory):
+    """A 3-run sweep table written in one go (the reference for resumes)."""
+    from pegasus.study.sweep import run_sweep
+
+    out = tmp_path_factory.mktemp("sweep") / "fresh.csv"
+    run_sweep(_spec({"controller.beta": [0.5, 1.0, 2.0]}), out, workers=1, progress=False)
+    return out.read_bytes()
+
+
+@pytest.mark.parametrize("cut", ["metrics", "run_id", "checksum"])
+def test_torn_last_row_is_rerun(tmp_path, fresh_table, cut):
+    """4: the last row cut inside its metrics, inside its run id, or inside its checksum
+    cell is detected and re-run; the resumed table equals the fresh one."""
+    from pegasus.study.sweep import run_sweep
+
+    lines = fresh_table.decode().splitlines(keepends=True)
+    last = lines[-1]
+    col = last.index(last.split(",")[1]) + 5  # 5 characters into the run id
+    at = {"metrics": len(last) // 2, "run_id": col, "checksum": len(last) - 4}[cut]
+    out = tmp_path / "r.csv"
+    out.write_text("".join(lines[:-1]) + last[:at])
+    res = run_sweep(_spec({"controller.beta": [0.5, 1.0, 2.0]}), out, workers=1,
+                    resume=True, progress=False)
+    assert res.ran == 1 and res.skipped == 2 and res.torn == 1
+    assert out.read_bytes() == fresh_table
+
+
+def test_altered_cell_is_rerun(tmp_path, fresh_table):
+    """4: a row whose metric was edited (a bit flip, a hand edit) fails its checksum."""
+    from pegasus.study.sweep import run_sweep
+
+    text = fresh_table.decode()
+    lines = text.splitlines(keepends=True)
+    cells = lines[2].split(",")
+    cells[-3] = "999" if cells[-3] != "999" else "998"
+    out = tmp_path / "r.csv"
+    out.write_text("".join(lines[:2]) + ",".join(cells) + "".join(lines[3:]))
+    res = run_sweep(_spec({"controller.beta": [0.5, 1.0, 2.0]}), out, workers=1,
+                    resume=True, progress=False)
+    assert res.torn == 1 and out.read_bytes() == fresh_table
+
+
+def test_run_id_covers_urdf_contents_and_version(tmp_path, monkeypatch):
+    """5: changing a link mass in the URDF, or the pegasus version, changes every run id
+    (so --resume re-runs instead of keeping stale rows); an unchanged input keeps them."""
+    import pegasus
+    from pegasus.dynamics import pegasus_urdf_path
+    from pegasus.scenario import paper_scenario
+    from pegasus.study.sweep import SweepSpec
+
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(open(pegasus_urdf_path()).read())
+    base = paper_scenario().replace(**{"robot.model": "urdf", "robot.urdf": str(urdf),
+                                       "robot.tip_frame": "spring_tip"})
+
+    def ids():
+        return [p.run_id for p in SweepSpec(base, _spec({"controller.beta": [1.0, 2.0]})
+                                           .parameters).expand()]
+
+    a = ids()
+    assert ids() == a
+    text = urdf.read_text()
+    i = text.index('<mass value="') + len('<mass value="')
+    urdf.write_text(text[:i] + "9" + text[i:])  # a heavier first link
+    b = ids()
+    assert set(a).isdisjoint(b)
+    monkeypatch.setattr(pegasus, "__version__", pegasus.__version__ + ".post1")
+    assert set(ids()).isdisjoint(a + b)
+
+
+def test_resume_with_an_extended_grid_equals_a_fresh_run(tmp_path):
+    """6: resuming with a value added in the middle of a grid renumbers the old rows from
+    the points: the table is byte-identical to a fresh run of the extended spec."""
+    from pegasus.study.sweep import read_table, run_sweep
+
+    out, ref = tmp_path / "r.csv", tmp_path / "fresh.csv"
+    run_sweep(_spec({"controller.beta": [0.5, 2.0]}), out, workers=1, progress=False)
+    ext = _spec({"controller.beta": [0.5, 1.0, 2.0]})
+    res = run_sweep(ext, out, workers=1, resume=True, progress=False)
+    assert res.ran == 1 and res.skipped == 2
+    run_sweep(ext, ref, workers=1, progress=False)
+    assert [r["run"] for r in read_table(out)] == [0, 1, 2]
+    assert out.read_bytes() == ref.read_bytes()
+
+
+def test_concurrent_sweep_on_one_output_fails(tmp_path):
+    """7: while one sweep holds the output, a second (even --overwrite) fails at once with
+    a one-line OSError and writes nothing."""
+    from pegasus import _safe_io
+    from pegasus.study.sweep import run_sweep
+
+    out = tmp_path / "r.csv"
+    with _safe_io.exclusive_lock(out):
+        with pytest.raises(_safe_io.LockedError, match="another process"):
+            run_sweep(_spec({"controller.beta": [1.0]}), out, workers=1, overwrite=True)
+    assert not out.exists()
+
+
+def test_failed_scheduler_leaves_no_file(tmp_path, monkeypatch):
+    """7: an executor that cannot be made (a scheduler that does not answer) leaves no
+    header-only table behind, so the next run is not blocked."""
+    import pegasus.study.sweep as sw
+    from pegasus.errors import ParameterError
+
+    def refuse(*a, **k):
+        raise ParameterError("cannot connect to the dask scheduler 'tcp://nowhere:1'")
+
+    monkeypatch.setattr(sw, "make_executor", refuse)
+    out = tmp_path / "r.csv"
+    with pytest.raises(ParameterError):
+        sw.run_sweep(_spec({"controller.beta": [1.0]}), out, scheduler="tcp://nowhere:1")
+    assert not out.exists()
+
+
+def test_unexpected_exception_is_one_error_row_with_a_logged_traceback(tmp_path, monkeypatch):
+    """8: a bug in one run (an untyped exception) becomes that run's error row, its
+    traceback goes to <out>.errors.log, and the other runs go on."""
+    import pegasus.study.sweep as sw
+
+    real = sw.evaluate
+
+    def flaky(scenario, **kw):
+        if scenario.controller.beta[0] == 1.0:
+            raise ZeroDivisionError("planted bug")
+        return real(scenario, **kw)
+
+    monkeypatch.setattr(sw, "evaluate", flaky)
+    out = tmp_path / "r.csv"
+    res = sw.run_sweep(_spec({"controller.beta": [0.5, 1.0, 2.0]}), out, workers=1,
+                       progress=False)
+    rows = sw.read_table(out)
+    assert [r["status"] for r in rows] == ["ok", "error", "ok"]
+    assert "internal error ZeroDivisionError: planted bug" in rows[1]["error"]
+    log = (tmp_path / "r.csv.errors.log").read_text()
+    assert res.error_log is not None and "Traceback" in log and "planted bug" in log
+
+
+@pytest.mark.parametrize("change, match", [
+    ({"reference.posture_weight": -1.0}, "posture_weight"),
+    ({"reference.contact_point_m": [0.45, 0.1]}, "contact_point_m"),
+    ({"robot.locked_joints": ["waist", "waist"]}, "more than once"),
+])
+def test_inputs_that_raised_untyped_errors_are_scenario_errors(change, match):
+    """8: a negative posture weight (math domain error), a 2-entry contact point and a
+    joint locked twice (bare ValueErrors) are `ScenarioError`s naming the key."""
+    from pegasus.errors import ScenarioError
+    from pegasus.scenario import paper_scenario
+
+    with pytest.raises(ScenarioError, match=match):
+        paper_scenario().replace(**change)
+
+
+def test_desired_configuration_checks_its_arguments(pegasus_robot):
+    """8: the API below the scenario refuses the same inputs with typed errors."""
+    from pegasus import Wall
+    from pegasus.control.reference import desired_configuration
+    from pegasus.errors import ParameterError, ShapeError
+
+    wall = Wall.paper(0.45, 1000.0)
+    q = [0.39, 0.79, 0.79]
+    with pytest.raises(ParameterError, match="posture_weight"):
+        desired_configuration(pegasus_robot, wall, 25.0, q_init=q, posture_weight=-1.0)
+    with pytest.raises(ShapeError, match="contact_point"):
+        desired_configuration(pegasus_robot, wall, 25.0, q_init=q, contact_point=[0.45, 0.1])
+
+
+# ----------------------------------------------------------------------------- 9: TOML
+def test_control_characters_in_the_name_survive_save_and_replay(tmp_path, capsys):
+    """9: a name with a newline, quotes and an ANSI escape round-trips through the saved
+    TOML; replay recomputes the same final force as the run (not default windows), and
+    prints the name escaped, never the raw escape."""
+    import json
+
+    from pegasus.cli import main
+    from pegasus.results import load_result, save_result
+    from pegasus.scenario import Scenario, paper_scenario, run_scenario
+
+    name = 'evil\nname "x" \x1b[31mred\x07'
+    sc = paper_scenario().replace(name=name, **{"simulation.metrics_window_s": 0.05})
+    run = run_scenario(sc, duration=0.3)
+    path = tmp_path / "r.npz"
+    save_result(run.result, path)
+    back = load_result(path)
+    assert Scenario.from_toml_text(back.metadata["scenario_toml"]) == sc
+    assert main(["replay", str(path), "--json", "-"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["final_force_N"] == run.metrics["final_force_N"]
+    assert main(["replay", str(path)]) == 0
+    text = capsys.readouterr().out
+    assert "\x1b" not in text and "\\x1b[31m" in text
+
+
+def test_sweep_whose_every_run_failed_exits_non_zero(tmp_path, capsys):
+    """9: every run failing (here: a force no posture reaches) is exit 2 with one line."""
+    from pegasus.cli import main
+
+    spec = tmp_path / "s.toml"
+    spec.write_text('[sweep]\nduration_s = 0.05\n[parameters]\n'
+                    '"reference.force_N" = [1e4, 2e4]\n')
+    status = main(["sweep", str(spec), "--out", str(tmp_path / "r.csv"), "--workers", "1",
+                   "--no-progress"])
+    err = capsys.readouterr().err
+    assert status == 2 and "every run of the sweep failed" in err
+    assert len(err.strip().splitlines()) == 1
