@@ -50,7 +50,9 @@ def _member_header(zf: zipfile.ZipFile, info: zipfile.ZipInfo, where: str) -> An
             raise ValueError(f"npy version {version}")
     except Exception as exc:  # noqa: BLE001 - any malformed header is a corrupted file
         fh.close()
-        raise ResultError(f"{where}: member {info.filename!r} is not a valid array ({exc})")
+        raise ResultError(
+            f"{where}: member {info.filename!r} is not a valid array ({exc})"
+        ) from None
     return fh, tuple(int(s) for s in shape), bool(fortran), np.dtype(dtype), fh.tell()
 
 
@@ -113,7 +115,9 @@ def read_members(
         size = path.stat().st_size
         zf = zipfile.ZipFile(path)
     except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
-        raise ResultError(f"{where} is truncated or corrupted (not a zip archive: {exc})")
+        raise ResultError(
+            f"{where} is truncated or corrupted (not a zip archive: {exc})"
+        ) from None
     with zf:
         infos = zf.infolist()
         if len(infos) > MAX_MEMBERS:

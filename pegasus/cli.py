@@ -253,9 +253,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 def _metric_settings(scenario_toml: Any) -> tuple[float, float]:
     """(metrics_window_s, settling_band_N) of a stored scenario, or the defaults."""
-    from pegasus.scenario import Scenario, SimulationSpec
-
     from pegasus.errors import ResultError
+    from pegasus.scenario import Scenario, SimulationSpec
 
     default = SimulationSpec()
     if isinstance(scenario_toml, str):

@@ -84,8 +84,7 @@ class SimulationDiverged(PegasusError, RuntimeError):
 
 
 class PegasusWarning(UserWarning):
-    """Root of the warnings pegasus issues (something was refused or repaired; the run goes
-    on)."""
+    """Root of the warnings pegasus issues (something refused or repaired; the run goes on)."""
 
 
 class CacheWarning(PegasusWarning):

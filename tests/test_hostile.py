@@ -355,7 +355,7 @@ def test_heatmap_bins_a_continuous_axis():
     rng = np.random.default_rng(3)
     x, y = rng.uniform(0, 1, 6000), rng.uniform(10, 20, 6000)
     m = x + y
-    rows = [{"x": float(a), "y": float(b), "m": float(c)} for a, b, c in zip(x, y, m)]
+    rows = [{"x": float(a), "y": float(b), "m": float(c)} for a, b, c in zip(x, y, m, strict=True)]
     grid, xs, ys = heatmap_grid(rows, "x", "y", "m")
     assert len(xs) == len(ys) == MAX_CELLS
     ex = np.linspace(x.min(), x.max(), MAX_CELLS + 1)
@@ -591,3 +591,270 @@ def test_sweep_whose_every_run_failed_exits_non_zero(tmp_path, capsys):
     err = capsys.readouterr().err
     assert status == 2 and "every run of the sweep failed" in err
     assert len(err.strip().splitlines()) == 1
+
+
+# ----------------------------------------------------------------------------- 10: threads
+def test_threads_sharing_a_robot_get_their_own_answers(pegasus_robot):
+    """10: two threads calling tip_position / mass_matrix on one RobotModel with different
+    postures get exactly the single-threaded answers (each thread has its own Pinocchio
+    data); before, about 0.5 % of the calls returned the other thread's answer."""
+    import threading
+
+    rng = np.random.default_rng(10)
+    qs = [rng.uniform(-1, 1, (400, 3)) for _ in range(2)]
+    want = [[(pegasus_robot.tip_position(q), pegasus_robot.mass_matrix(q)) for q in qq]
+            for qq in qs]
+    bad = [0, 0]
+    barrier = threading.Barrier(2)
+
+    def work(i):
+        barrier.wait()
+        for _ in range(5):
+            for q, (p, M) in zip(qs[i], want[i], strict=True):
+                if not (np.array_equal(pegasus_robot.tip_position(q), p)
+                        and np.array_equal(pegasus_robot.mass_matrix(q), M)):
+                    bad[i] += 1
+
+    ts = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    assert bad == [0, 0]
+
+
+def test_robot_model_still_pickles(pegasus_robot):
+    """10: the per-thread data is not state: a RobotModel pickles and works after."""
+    import pickle
+
+    r = pickle.loads(pickle.dumps(pegasus_robot))
+    q = np.array([0.1, 0.2, 0.3])
+    assert np.array_equal(r.tip_position(q), pegasus_robot.tip_position(q))
+
+
+# ----------------------------------------------------------------------------- 11: diverged
+def test_diverged_run_keeps_scenario_q_d_controller_and_seed(tmp_path):
+    """11: a run that diverges (lambda = 1e6) is saved with its scenario, q_d, controller
+    and noise seed, so the file says what produced it."""
+    from pegasus.errors import SimulationDiverged
+    from pegasus.results import load_result, save_result
+    from pegasus.scenario import paper_scenario, run_scenario
+
+    sc = paper_scenario().replace(**{"controller.lambda": [1e6, 1e6, 1e6],
+                                     "disturbances.w0_std_rad": 1e-5,
+                                     "disturbances.w0_seed": 11})
+    with pytest.raises(SimulationDiverged) as info:
+        run_scenario(sc, duration=0.2)
+    res = info.value.result
+    save_result(res, tmp_path / "d.npz")
+    back = load_result(tmp_path / "d.npz")
+    assert back.status == "diverged"
+    md = back.metadata
+    assert md["scenario_toml"] == sc.to_toml() and md["controller"] == "smc-hinf"
+    assert md["q_d"].shape == (3,) and np.all(np.isfinite(md["q_d"]))
+    assert md["result_file"]["seed"] == 11
+
+
+# ----------------------------------------------------------------------------- 12: inputs
+@pytest.mark.parametrize("kw, match", [
+    ({"q0": [0.0, -2.0, 0.0]}, "outside its limits"),
+    ({"t0": float("nan")}, "t0"),
+    ({"duration": True}, "duration"),
+    ({"q0": np.array([0.3, 0.7, 0.7]) + 1e-3j}, "real numbers"),
+    ({"q0": ["0.3", "0.7", "0.7"]}, "real numbers"),
+])
+def test_simulate_refuses_silently_accepted_inputs(pegasus_robot, kw, match):
+    """12: q0 outside the joint limits, t0 = nan, duration=True, complex or string arrays
+    are typed errors (they used to be accepted, cast or ignored)."""
+    from pegasus import simulate
+    from pegasus.errors import PegasusError
+
+    args = {"q0": [0.3, 0.7, 0.7], "duration": 0.01, "control_rate": 1000.0} | kw
+    with pytest.raises(PegasusError, match=match):
+        simulate(pegasus_robot, **args)
+
+
+@pytest.mark.parametrize("kw", [{"max_rhs_evaluations": -5}, {"max_wall_time": float("nan")},
+                                {"max_wall_time": -1.0}, {"max_step": float("nan")}])
+def test_integrator_options_refuse_meaningless_budgets(kw):
+    """12: a negative step budget or a NaN wall-clock budget is a ParameterError."""
+    from pegasus import IntegratorOptions
+    from pegasus.errors import ParameterError
+
+    with pytest.raises(ParameterError, match=next(iter(kw))):
+        IntegratorOptions(**kw)
+
+
+def test_forward_dynamics_with_huge_finite_torques_is_an_error(pegasus_robot):
+    """12: finite torques of 1e308 N m overflow ABA; that is a ParameterError, not NaN."""
+    from pegasus.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="non-finite"):
+        pegasus_robot.forward_dynamics([0.1, 0.2, 0.3], [0, 0, 0], [1e308, -1e308, 1e308])
+
+
+def test_load_result_with_another_robot_is_refused(saved, tmp_path):
+    """12: load_result(robot=...) with a robot of the same joint count but other joints."""
+    from pegasus import RobotModel
+    from pegasus.dynamics import pegasus_urdf_path
+    from pegasus.errors import ResultError
+    from pegasus.results import load_result
+
+    text = open(pegasus_urdf_path()).read().replace('"elbow"', '"knee"')
+    other = tmp_path / "other.urdf"
+    other.write_text(text)
+    robot = RobotModel.from_urdf(other, "spring_tip")
+    with pytest.raises(ResultError, match="recorded with joints"):
+        load_result(saved[1], robot=robot)
+
+
+@pytest.mark.parametrize("change, match", [
+    ({"control_rate": float("nan")}, "control rate"),
+    ({"control_rate": 0.0}, "control rate"),
+    ({"control_rate": -1000.0}, "control rate"),
+    ({"status": "ok\x1b]0;pwned\x07"}, "status"),
+])
+def test_crafted_header_values_are_refused(saved, tmp_path, change, match):
+    """12: NaN, zero or negative control rates and a status carrying terminal escapes."""
+    from pegasus.errors import ResultError
+    from pegasus.results import load_result
+
+    bad = tmp_path / "bad.npz"
+    _rewrite(saved[1], bad, header=lambda h: h.update(change))
+    with pytest.raises(ResultError, match=match):
+        load_result(bad)
+
+
+def test_nan_times_are_refused(saved, tmp_path):
+    """12: a result whose t holds a NaN (crafted) is refused."""
+    import io
+    import zipfile
+
+    from pegasus.errors import ResultError
+    from pegasus.results import load_result
+
+    t = saved[0].result.t.copy()
+    t[3] = np.nan
+    buf = io.BytesIO()
+    np.save(buf, t)
+    bad = tmp_path / "nan.npz"
+    with zipfile.ZipFile(saved[1]) as zin, zipfile.ZipFile(bad, "w", zipfile.ZIP_DEFLATED) as z:
+        for info in zin.infolist():
+            z.writestr(info.filename, buf.getvalue() if info.filename == "t.npy"
+                       else zin.read(info))
+    with pytest.raises(ResultError, match="times"):
+        load_result(bad)
+
+
+# ----------------------------------------------------------------------------- 13: end time
+@pytest.mark.parametrize("method", ["compiled", "fast"])
+def test_partial_last_period_is_recorded_to_the_requested_end(method):
+    """13: 0.2999 s at 1 kHz ends at 0.2999 s (it used to stop at 0.299 s); up to 0.299 s
+    it is the 0.3 s run bit for bit (same samples, same steps)."""
+    from pegasus import IntegratorOptions
+    from pegasus.scenario import paper_scenario, run_scenario
+
+    opts = IntegratorOptions(method=method)
+    a = run_scenario(paper_scenario(), duration=0.2999, options=opts).result
+    b = run_scenario(paper_scenario(), duration=0.3, options=opts).result
+    assert a.t[-1] == 0.2999 and b.t[-1] == 0.3
+    k = int(np.searchsorted(b.t, 0.299, side="right"))
+    np.testing.assert_array_equal(a.t[:k], b.t[:k])
+    np.testing.assert_array_equal(a.q[:k], b.q[:k])
+    assert np.all(np.isfinite(a.q[-1])) and not np.array_equal(a.q[-1], a.q[k - 1])
+
+
+# ----------------------------------------------------------------------------- 14: messages
+def test_400_digit_integer_names_the_key():
+    """14: a 400-digit integer in a float field is one ScenarioError naming the key."""
+    from pegasus.errors import ScenarioError
+    from pegasus.scenario import Scenario, paper_scenario
+
+    d = paper_scenario().to_dict()
+    d["wall"]["stiffness_N_m"] = 10**400
+    with pytest.raises(ScenarioError, match=r"stiffness_N_m is an integer of 401 digits"):
+        Scenario.from_dict(d)
+
+
+def test_deeply_nested_inputs_are_one_typed_error(tmp_path, saved):
+    """14: 5000-deep arrays in a scenario or a spec, and 5000-deep JSON in a result
+    header, are typed errors (they were RecursionErrors)."""
+    import io
+    import zipfile
+
+    from pegasus.errors import ResultError, ScenarioError
+    from pegasus.results import load_result
+    from pegasus.scenario import load_scenario
+    from pegasus.study.sweep import SpecError, load_sweep_spec
+
+    deep = "[" * 5000 + "]" * 5000
+    sc = tmp_path / "s.toml"
+    sc.write_text(f"[wall]\nstiffness_N_m = {deep}\n")
+    with pytest.raises(ScenarioError, match="too deeply"):
+        load_scenario(sc)
+    sp = tmp_path / "sp.toml"
+    sp.write_text(f"[parameters]\n\"wall.stiffness_N_m\" = {deep}\n")
+    with pytest.raises(SpecError, match="too deeply"):
+        load_sweep_spec(sp)
+    buf = io.BytesIO()
+    np.save(buf, np.array('{"format": "pegasus-result", "x": ' + deep + "}"))
+    bad = tmp_path / "deep.npz"
+    with zipfile.ZipFile(saved[1]) as zin, zipfile.ZipFile(bad, "w") as z:
+        for info in zin.infolist():
+            data = buf.getvalue() if info.filename == "__pegasus_result__.npy" else zin.read(info)
+            z.writestr(info.filename, data)
+    with pytest.raises(ResultError, match="corrupted header"):
+        load_result(bad)
+
+
+def test_folder_given_as_a_file(tmp_path):
+    """14: a folder where a scenario, a spec, a result or a sweep output is expected."""
+    from pegasus.errors import PegasusError
+    from pegasus.results import load_result
+    from pegasus.scenario import load_scenario
+    from pegasus.study.sweep import load_sweep_spec, run_sweep
+
+    d = tmp_path / "d.toml"
+    d.mkdir()
+    for call in (lambda: load_scenario(d), lambda: load_sweep_spec(d), lambda: load_result(d),
+                 lambda: run_sweep(_spec({"controller.beta": [1.0]}), d, workers=1)):
+        with pytest.raises(PegasusError, match="is a folder"):
+            call()
+
+
+def test_zero_d_array_in_a_result_is_refused(saved, tmp_path):
+    """14: a 0-d array where the header says (N,) is a ResultError naming the array."""
+    from pegasus.errors import ResultError
+    from pegasus.results import load_result
+
+    bad = tmp_path / "zero.npz"
+    _rewrite(saved[1], bad, replace={"gap": (_npy_header(()), 8)})
+    with pytest.raises(ResultError, match="'gap' has shape"):
+        load_result(bad)
+
+
+def test_warnings_before_an_error_are_folded_into_its_line(tmp_path, capsys):
+    """14: x0 = 0 warns about q_d2, then fails on the initial contact: one stderr line."""
+    from pegasus.cli import main
+    from pegasus.scenario import paper_scenario
+
+    sc = tmp_path / "x0.toml"
+    sc.write_text(paper_scenario().replace(**{"wall.x0_m": 0.0}).to_toml())
+    assert main(["simulate", str(sc), "--duration", "0.01"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1
+    assert err.startswith("pegasus: error:") and "(after warning: q_d2" in err
+
+
+def test_broken_pipe_exits_quietly():
+    """14: `pegasus model --json | head -c 0`: no traceback, exit 141 (as SIGPIPE)."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=os.getcwd())
+    p = subprocess.Popen([sys.executable, "-m", "pegasus.cli", "model", "--json"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    assert p.stdout is not None and p.stderr is not None
+    p.stdout.close()  # the reader is gone before the first write (the import takes ~1 s)
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=60) == 141 and "Traceback" not in err and err == ""

@@ -457,9 +457,10 @@ def _numba_dir(chains: Path) -> Path:
     from numba.core import config
     from numba.core.caching import _CacheLocator
 
-    if config.CACHE_DIR:  # NUMBA_CACHE_DIR: numba's user-provided locator
+    user_dir = getattr(config, "CACHE_DIR", "")
+    if user_dir:  # NUMBA_CACHE_DIR: numba's user-provided locator
         probe = str(chains / "chain_x.py")
-        return Path(config.CACHE_DIR) / _CacheLocator.get_suitable_cache_subpath(probe)
+        return Path(user_dir) / _CacheLocator.get_suitable_cache_subpath(probe)
     return chains / "__pycache__"
 
 

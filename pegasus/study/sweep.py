@@ -312,8 +312,11 @@ class SweepSpec:
         return self.base.replace(**self.overrides) if self.overrides else self.base
 
     def context(self) -> dict[str, Any]:
-        """What besides the parameters defines a run (part of its id): the scenario text, the
-        robot files' bytes and the pegasus version (`_rows.inputs_digest`), the overrides."""
+        """What besides the parameters defines a run (part of its id).
+
+        The scenario text, the robot files' bytes and the pegasus version
+        (`_rows.inputs_digest`), and the controller, mode and duration overrides.
+        """
         return {
             "inputs": _rows.inputs_digest(self.scenario),
             "controller": self.controller,
@@ -322,8 +325,7 @@ class SweepSpec:
         }
 
     def count(self) -> int:
-        """How many points the spec draws (before duplicates are dropped), without building
-        them."""
+        """How many points the spec draws (duplicates included), without building them."""
         if self.kind == "random":
             return int(self.samples or 0)
         return math.prod(
@@ -598,8 +600,11 @@ WORKERS_PER_CORE = 4  # local worker processes per core, at most, without oversu
 
 
 def check_workers(workers: int | None, oversubscribe: bool = False) -> None:
-    """Raise `ParameterError` unless ``workers`` is None or an integer in 1 ..
-    `WORKERS_PER_CORE` x cores (any integer >= 1 with ``oversubscribe``)."""
+    """Raise `ParameterError` unless ``workers`` is None or a valid worker count.
+
+    Valid: an integer in 1 .. `WORKERS_PER_CORE` x cores (any integer >= 1 with
+    ``oversubscribe``).
+    """
     if workers is None:
         return
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -718,8 +723,11 @@ class ResultTable:
             os.fsync(fh.fileno())
 
     def finalize(self, lead: list[str]) -> None:
-        """Rewrite the file sorted by run index, ``lead`` columns first (a canonical order:
-        the same rows give the same file whatever order they came in)."""
+        """Rewrite the file sorted by run index, ``lead`` columns first.
+
+        The column order is canonical: the same rows give the same file whatever order
+        they came in.
+        """
         self.rows.sort(key=lambda r: int(r["run"]))
         rest: dict[str, None] = {}
         for r in self.rows:
@@ -914,8 +922,10 @@ def _run_sweep_locked(
 def _results(
     ex: cf.Executor, tasks: Iterable[dict[str, Any]], lazy: bool, window: int = 64
 ) -> Iterator[dict[str, Any]]:
-    """Rows in completion order; at most ``window`` tasks are submitted and not yet done
-    (points are built as they are needed, not all before the first run)."""
+    """Rows in completion order, at most ``window`` tasks submitted and not yet done.
+
+    Points are built as they are needed, not all before the first run.
+    """
     if lazy:  # in-process: run one at a time so rows are flushed as they finish
         for t in tasks:
             yield run_point(t)
