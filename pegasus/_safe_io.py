@@ -54,28 +54,37 @@ def unsafe_reason(path: Path, *, ancestor: bool = False) -> str | None:
 
 
 def private_dir(path: Path) -> str | None:
-    """Create ``path`` (mode 0700, parents too) if needed and check that it can be trusted.
+    """Create ``path`` (mode 0700, missing parents too) if needed and check it can be trusted.
+
+    The existing ancestors are checked first, so nothing is created inside a folder that
+    others can write.
 
     Returns:
         None if the folder now exists, belongs to the user and nobody else can write it or
         any of its ancestors (sticky ones excepted); otherwise the reason, naming the path.
     """
     path = Path(path).absolute()
-    try:
-        path.mkdir(mode=0o700, parents=True, exist_ok=True)
-    except OSError as exc:
-        return f"{path} cannot be created ({exc.strerror or exc})"
+    missing: list[Path] = []
+    top = path
+    while not top.exists() and top != top.parent:
+        missing.append(top)
+        top = top.parent
+    real = top.resolve()
+    for anc in ([real] if missing else []) + list(real.parents):
+        reason = unsafe_reason(anc, ancestor=True)
+        if reason:
+            return f"{path}: its parent {anc} is {reason}"
+    for d in reversed(missing):
+        try:
+            d.mkdir(mode=0o700)
+        except FileExistsError:  # another process (a sweep worker) made it first
+            pass
+        except OSError as exc:
+            return f"{path} cannot be created ({exc.strerror or exc})"
     if not path.is_dir():
         return f"{path} is not a folder"
-    real = path.resolve()
-    reason = unsafe_reason(real)
-    if reason:
-        return f"{path} is {reason}"
-    for parent in real.parents:
-        reason = unsafe_reason(parent, ancestor=True)
-        if reason:
-            return f"{path}: its parent {parent} is {reason}"
-    return None
+    reason = unsafe_reason(path.resolve())
+    return f"{path} is {reason}" if reason else None
 
 
 def unsafe_files(folder: Path, prefix: str) -> str | None:

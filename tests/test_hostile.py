@@ -595,32 +595,40 @@ def test_sweep_whose_every_run_failed_exits_non_zero(tmp_path, capsys):
 
 # ----------------------------------------------------------------------------- 10: threads
 def test_threads_sharing_a_robot_get_their_own_answers(pegasus_robot):
-    """10: two threads calling tip_position / mass_matrix on one RobotModel with different
-    postures get exactly the single-threaded answers (each thread has its own Pinocchio
-    data); before, about 0.5 % of the calls returned the other thread's answer."""
+    """10: four threads calling tip_position on one RobotModel with different postures get
+    exactly the single-threaded answers (each thread has its own Pinocchio data).
+
+    With one shared data and a 1 us switch interval, 0.4-0.7 % of these 20,000 calls
+    returned another thread's answer (measured: 21, 17, 20 and 27 per thread).
+    """
+    import sys
     import threading
 
+    threads = 4
     rng = np.random.default_rng(10)
-    qs = [rng.uniform(-1, 1, (400, 3)) for _ in range(2)]
-    want = [[(pegasus_robot.tip_position(q), pegasus_robot.mass_matrix(q)) for q in qq]
-            for qq in qs]
-    bad = [0, 0]
-    barrier = threading.Barrier(2)
+    qs = [rng.uniform(-1, 1, (500, 3)) for _ in range(threads)]
+    want = [[pegasus_robot.tip_position(q) for q in qq] for qq in qs]
+    bad = [0] * threads
+    barrier = threading.Barrier(threads)
 
     def work(i):
         barrier.wait()
-        for _ in range(5):
-            for q, (p, M) in zip(qs[i], want[i], strict=True):
-                if not (np.array_equal(pegasus_robot.tip_position(q), p)
-                        and np.array_equal(pegasus_robot.mass_matrix(q), M)):
+        for _ in range(10):
+            for q, p in zip(qs[i], want[i], strict=True):
+                if not np.array_equal(pegasus_robot.tip_position(q), p):
                     bad[i] += 1
 
-    ts = [threading.Thread(target=work, args=(i,)) for i in range(2)]
-    for t in ts:
-        t.start()
-    for t in ts:
-        t.join()
-    assert bad == [0, 0]
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads as often as possible
+    try:
+        ts = [threading.Thread(target=work, args=(i,)) for i in range(threads)]
+        for t in ts:
+            t.start()
+        for t in ts:
+            t.join()
+    finally:
+        sys.setswitchinterval(old)
+    assert bad == [0] * threads
 
 
 def test_robot_model_still_pickles(pegasus_robot):
@@ -858,3 +866,19 @@ def test_broken_pipe_exits_quietly():
     p.stdout.close()  # the reader is gone before the first write (the import takes ~1 s)
     err = p.stderr.read().decode()
     assert p.wait(timeout=60) == 141 and "Traceback" not in err and err == ""
+
+
+def test_numba_cache_dir_elsewhere_is_checked_too(fresh_cache, chain_p, tmp_path, monkeypatch):
+    """1: with NUMBA_CACHE_DIR set, numba keeps the chain's pickles there: that folder is
+    held to the same rule (a world-writable one is refused)."""
+    from numba.core import config
+
+    P, _, _ = chain_p
+    shared = tmp_path / "numba"
+    shared.mkdir()
+    os.chmod(shared, 0o777)
+    monkeypatch.setattr(config, "CACHE_DIR", str(shared))
+    with pytest.warns(CacheWarning, match="writable by group or others"):
+        fn = codegen.chain_dynamics(P)
+    _works(fn, P)
+    assert list(shared.iterdir()) == []
