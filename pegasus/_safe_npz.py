@@ -39,7 +39,12 @@ Shape = tuple[int, ...] | None  # None: any shape (telemetry, array metadata)
 
 def _member_header(zf: zipfile.ZipFile, info: zipfile.ZipInfo, where: str) -> Any:
     """Open a member, read its .npy header: (stream, shape, fortran, dtype, header length)."""
-    fh = zf.open(info)
+    try:
+        fh = zf.open(info)
+    except Exception as exc:  # noqa: BLE001 - bad local header, encryption, compression
+        raise ResultError(
+            f"{where} is truncated or corrupted (member {info.filename!r}: {exc})"
+        ) from None
     try:
         version = np.lib.format.read_magic(fh)
         if version == (1, 0):

@@ -467,9 +467,13 @@ def _read(p: Path, where: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         raise ResultError(f"{where} is a folder, not a result file")
     if not p.is_file():
         raise ResultError(f"{where} does not exist")
-    with open(p, "rb") as fh:
-        if fh.read(2) != b"PK":
-            raise ResultError(f"{where} is not a pegasus result (not an .npz archive)")
+    try:
+        with open(p, "rb") as fh:
+            magic = fh.read(2)
+    except OSError as exc:
+        raise ResultError(f"{where} cannot be read: {_msg(exc)}") from None
+    if magic != b"PK":
+        raise ResultError(f"{where} is not a pegasus result (not an .npz archive)")
     return _safe_npz.read_members(p, where, HEADER_KEY, lambda h: _members(h, where))
 
 

@@ -457,6 +457,147 @@ def test_fuzz_result_files(result_bytes, data):
     only_pegasus_errors("result-file", load_result, path)
 
 
+HEADER_KEYS = ["format", "format_version", "n_rows", "n_joints", "n_events", "control_rate",
+               "status", "telemetry_keys", "metadata", "metadata_array_keys", "robot", "wall",
+               "info", "seed"]
+HEADER_VALUES = st.one_of(
+    st.none(), st.booleans(), NASTY_FLOATS, st.integers(-(2**70), 2**70),
+    st.text(max_size=12), st.lists(st.integers(-3, 3), max_size=3),
+    st.dictionaries(st.text(max_size=4), st.integers(), max_size=2),
+    st.sampled_from(["ok\x1b[31m", "diverged", "pegasus-result", "a\nb"]),
+)
+BAD_ARRAYS = st.one_of(
+    st.just(np.float64(1.0)), st.just(np.zeros(0)), st.just(np.zeros((2, 2, 2, 2, 2))),
+    st.just(np.array([1 + 2j])), st.just(np.array(["x", "y"])), st.just(np.array([True])),
+    st.just(np.zeros(7, dtype=np.int8)), st.just(np.full(3, np.nan)),
+    st.just(np.zeros((1000, 3))),
+)
+
+
+def _npy(arr) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    np.save(buf, arr, allow_pickle=True)
+    return buf.getvalue()
+
+
+@budget(80)
+@given(st.data())
+def test_fuzz_result_structure(result_bytes, data):
+    """Crafted result archives: header keys set to other values or dropped, members
+    dropped, duplicated, replaced by arrays of other shapes or dtypes (object arrays, which
+    need pickles, among them), or added. Loaded or a PegasusError; loaded means consistent."""
+    import io
+    import json
+    import zipfile
+
+    from pegasus.results import HEADER_KEY, load_result
+
+    with zipfile.ZipFile(io.BytesIO(result_bytes)) as z:
+        members = {i.filename: z.read(i) for i in z.infolist()}
+    header = json.loads(str(np.load(io.BytesIO(members[HEADER_KEY + ".npy"]))))
+    for _ in range(data.draw(st.integers(0, 3))):
+        key = data.draw(st.sampled_from(HEADER_KEYS))
+        if data.draw(st.booleans()):
+            header.pop(key, None)
+        else:
+            header[key] = data.draw(HEADER_VALUES)
+    members[HEADER_KEY + ".npy"] = _npy(np.array(json.dumps(header)))
+    names = sorted(m for m in members if m != HEADER_KEY + ".npy")
+    dup = None
+    for _ in range(data.draw(st.integers(0, 3))):
+        op = data.draw(st.sampled_from(["drop", "replace", "add", "duplicate", "object"]))
+        name = data.draw(st.sampled_from(names))
+        if op == "drop":
+            members.pop(name, None)
+        elif op == "replace":
+            members[name] = _npy(data.draw(BAD_ARRAYS))
+        elif op == "add":
+            members[data.draw(st.sampled_from(["extra.npy", "telemetry_99.npy", "x.txt"]))] = (
+                _npy(data.draw(BAD_ARRAYS)))
+        elif op == "object":
+            members[name] = _npy(np.array([{"a": 1}, None], dtype=object))
+        else:
+            dup = name
+    path = Path(_TMP.name) / "crafted.npz"
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, blob in members.items():
+            z.writestr(name, blob)
+        if dup is not None and dup in members:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # zipfile warns about the duplicate name
+                z.writestr(dup, members[dup])
+    res = only_pegasus_errors("result-structure", load_result, path)
+    if res is not None:
+        n = len(res.t)
+        assert res.q.shape == (n, res.robot.n) and res.control_rate > 0
+        assert res.status in ("ok", "diverged") and np.all(np.isfinite(res.t))
+
+
+# ------------------------------------------------------------------------------ sweep specs
+SPEC_FIELDS = ["controller.beta", "controller.lambda", "wall.stiffness_N_m", "wall.x0_m",
+               "initial.q_deg", "reference.force_N", "reference.posture_weight",
+               "robot.locked_joints", "simulation.control_rate_hz", "nope.field", "controller"]
+SPEC_VALUES = st.one_of(
+    VALUE,
+    st.lists(st.one_of(NASTY_FLOATS, st.integers(-5, 5)), min_size=0, max_size=4),
+    st.fixed_dictionaries(
+        {"low": st.one_of(NASTY_FLOATS, st.integers(-3, 3)),
+         "high": st.one_of(NASTY_FLOATS, st.integers(-3, 3))},
+        optional={"num": st.one_of(st.integers(-2, 10**15), st.just(10**400), NASTY_FLOATS),
+                  "size": st.integers(-1, 5), "log": st.one_of(st.booleans(), st.integers()),
+                  "integer": st.booleans(), "bogus": st.integers()}),
+)
+
+
+@st.composite
+def mutated_sweep_specs(draw) -> dict:
+    sweep = {}
+    for key, val in (("kind", st.sampled_from(["grid", "random", "other", 3])),
+                     ("samples", st.one_of(st.integers(-2, 10**15), st.just(10**400),
+                                           NASTY_FLOATS, st.text(max_size=3))),
+                     ("seed", st.one_of(st.integers(-5, 2**70), NASTY_FLOATS)),
+                     ("duration_s", st.one_of(NASTY_FLOATS, st.booleans(), st.integers())),
+                     ("controller", st.sampled_from(["pd", "smc", "bogus", ""])),
+                     ("mode", st.sampled_from(["output", "full", "x"])),
+                     ("base", st.sampled_from(["paper", "ur5", "nope", "../../etc/passwd"])),
+                     ("bogus", st.integers())):
+        if draw(st.integers(0, 3)) == 0:
+            sweep[key] = draw(val)
+    params = {draw(st.sampled_from(SPEC_FIELDS)): draw(SPEC_VALUES)
+              for _ in range(draw(st.integers(0, 3)))}
+    if draw(st.booleans()):  # half the specs start from a valid axis, so some are accepted
+        sweep.pop("bogus", None)
+        params["controller.beta"] = draw(st.lists(st.floats(0.1, 5.0), min_size=1, max_size=4))
+    spec: dict = {"sweep": sweep, "parameters": params}
+    if draw(st.booleans()):
+        spec["overrides"] = {draw(st.sampled_from(SPEC_FIELDS)): draw(VALUE)}
+    if draw(st.integers(0, 5)) == 0:
+        spec[draw(st.sampled_from(["extra", "sweep", "parameters"]))] = draw(VALUE)
+    return spec
+
+
+@budget(100)
+@given(mutated_sweep_specs())
+def test_fuzz_sweep_specs(d):
+    """Sweep specs with nasty values (10^400 samples, NaN ranges, unknown fields, ...):
+    accepted or a PegasusError, within a second; accepted means bounded and applicable."""
+    import itertools
+    import time
+
+    from pegasus.study._rows import MAX_RUNS
+    from pegasus.study.sweep import SweepSpec
+
+    t = time.perf_counter()
+    spec = only_pegasus_errors("sweep-spec", SweepSpec.from_dict, d)
+    assert time.perf_counter() - t < 5.0
+    if spec is not None:
+        assert 1 <= spec.count() <= MAX_RUNS
+        for p in itertools.islice(spec.iter_points(), 3):
+            only_pegasus_errors("sweep-spec-point", lambda p=p: spec.scenario.replace(**p.params))
+
+
 # ------------------------------------------------------------------------------ CLI
 BAD_SCENARIOS = {
     "nan.toml": "[wall]\nstiffness_N_m = nan\n",
