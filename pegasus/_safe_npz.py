@@ -119,7 +119,7 @@ def read_members(
     try:
         size = path.stat().st_size
         zf = zipfile.ZipFile(path)
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+    except Exception as exc:  # noqa: BLE001 - BadZipFile, an unsupported zip version, ...
         raise ResultError(
             f"{where} is truncated or corrupted (not a zip archive: {exc})"
         ) from None
