@@ -233,20 +233,34 @@ def load_result(
     p = Path(path)
     where = f"result file {str(p)!r}"
     header, arrays = _read(p, where)
+    key = ""
     try:
-        n_rows = int(header["n_rows"])
-        n = int(header["n_joints"])
-        n_ev = int(header["n_events"])
-        tele_keys = [str(k) for k in header["telemetry_keys"]]
-        meta_array_keys = [str(k) for k in header["metadata_array_keys"]]
-        metadata = dict(header["metadata"])
-        info = dict(header["info"])
-        status = str(header["status"])
-        control_rate = float(header["control_rate"])
-        robot_desc = dict(header["robot"])
-        wall_desc = header["wall"]
+        key = "n_rows"
+        n_rows = int(header[key])
+        key = "n_joints"
+        n = int(header[key])
+        key = "n_events"
+        n_ev = int(header[key])
+        key = "telemetry_keys"
+        tele_keys = [str(k) for k in header[key]]
+        key = "metadata_array_keys"
+        meta_array_keys = [str(k) for k in header[key]]
+        key = "metadata"
+        metadata = dict(header[key])
+        key = "info"
+        info = dict(header[key])
+        key = "status"
+        status = str(header[key])
+        key = "control_rate"
+        control_rate = float(header[key])
+        key = "robot"
+        robot_desc = dict(header[key])
+        key = "wall"
+        wall_desc = header[key]
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
-        raise ResultError(f"{where} has an incomplete header ({_msg(exc)}); re-save it") from None
+        raise ResultError(
+            f"{where} has an incomplete header: key {key} ({_msg(exc)}); re-save it"
+        ) from None
 
     fields: dict[str, np.ndarray] = {}
     for name in _ARRAYS:
@@ -359,13 +373,21 @@ def load_result(
 def _rebuild_robot(desc: dict[str, Any], where: str) -> RobotModel:
     from pegasus.dynamics import CoordinateMap, RobotModel, pegasus_urdf_path
 
+    key = "robot"
     try:
+        key = "robot.kind"
         kind = str(desc["kind"])
+        key = "robot.tip_frame"
         tip = str(desc["tip_frame"])
+        key = "robot.T"
         T = np.array(desc["T"], dtype=float)
+        key = "robot.coordinates"
         coords = CoordinateMap(T, name=str(desc["coordinates"]))
+        key = "robot.gravity"
         gravity = float(desc["gravity"])
+        key = "robot.locked_joints"
         locked = [str(x) for x in desc.get("locked_joints", [])]
+        key = "robot"
         if kind == "pegasus":
             robot = RobotModel.from_urdf(
                 pegasus_urdf_path(),
@@ -413,8 +435,10 @@ def _rebuild_robot(desc: dict[str, Any], where: str) -> RobotModel:
         raise ResultError(
             f"{where}: cannot rebuild its robot ({_msg(exc)}); pass load_result(path, robot=...)"
         ) from None
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ResultError(f"{where} has an invalid robot description ({_msg(exc)})") from None
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise ResultError(
+            f"{where} has an invalid robot description: header key {key} ({_msg(exc)})"
+        ) from None
     names = desc.get("joint_names")
     if names is not None and list(robot.joint_names) != list(names):
         raise ResultError(

@@ -882,3 +882,17 @@ def test_numba_cache_dir_elsewhere_is_checked_too(fresh_cache, chain_p, tmp_path
         fn = codegen.chain_dynamics(P)
     _works(fn, P)
     assert list(shared.iterdir()) == []
+
+
+def test_bad_header_value_names_the_file_and_the_key(saved, tmp_path):
+    """14: 'could not convert string to float' now says which file and which header key."""
+    from pegasus.errors import ResultError
+    from pegasus.results import load_result
+
+    bad = tmp_path / "abc.npz"
+    _rewrite(saved[1], bad, header=lambda h: h["robot"].update(gravity="abc"))
+    with pytest.raises(ResultError, match=r"abc\.npz.*robot\.gravity.*could not convert"):
+        load_result(bad)
+    _rewrite(saved[1], bad, header=lambda h: h.update(control_rate="abc"))
+    with pytest.raises(ResultError, match=r"abc\.npz.*key control_rate"):
+        load_result(bad)
