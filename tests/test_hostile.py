@@ -896,3 +896,28 @@ def test_bad_header_value_names_the_file_and_the_key(saved, tmp_path):
     _rewrite(saved[1], bad, header=lambda h: h.update(control_rate="abc"))
     with pytest.raises(ResultError, match=r"abc\.npz.*key control_rate"):
         load_result(bad)
+
+
+def test_fresh_sweep_starts_without_building_every_point(tmp_path, monkeypatch):
+    """3: a 250,000-point sweep runs its first points within seconds (they are built as
+    they run; building all of them takes ~4 s, their validation minutes)."""
+    import time
+
+    import pegasus.study.sweep as sw
+
+    calls = []
+
+    def fake(task):
+        calls.append(task["index"])
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return {"run": task["index"], "run_id": task["run_id"], "status": "ok", "error": ""}
+
+    monkeypatch.setattr(sw, "run_point", fake)
+    spec = _spec({"controller.beta": {"low": 0.5, "high": 2.0, "num": 500},
+                  "wall.stiffness_N_m": {"low": 1e3, "high": 2e3, "num": 500}})
+    t = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        sw.run_sweep(spec, tmp_path / "r.csv", workers=1, progress=False)
+    assert calls == [0, 1, 2] and time.perf_counter() - t < 2.0
+    assert len(sw.read_table(tmp_path / "r.csv")) == 2

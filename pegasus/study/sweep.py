@@ -832,10 +832,10 @@ def _run_sweep_locked(
     parquet: bool,
     oversubscribe: bool,
 ) -> SweepResult:
-    index = {p.run_id: p.index for p in spec.iter_points()}
-    total = len(index)
     dropped = 0
     if path.exists() and resume:
+        # every id (1M points: ~17 s); a fresh run builds its points only as they are run
+        index = {p.run_id: p.index for p in spec.iter_points()}
         table = ResultTable.read(path)
         dropped = table.dropped
         foreign = [r["run_id"] for r in table.rows if r["run_id"] not in index]
@@ -854,7 +854,6 @@ def _run_sweep_locked(
     else:
         table = ResultTable(path, list(FIXED_COLUMNS) + _param_columns(spec))
     done = {r["run_id"] for r in table.rows}
-    del index
     base_toml = spec.scenario.to_toml()
     tasks = (
         {
@@ -869,7 +868,7 @@ def _run_sweep_locked(
         for p in spec.iter_points()
         if p.run_id not in done
     )
-    n_todo = total - len(done)
+    n_todo = spec.count() - len(done)  # an upper bound (a random spec drops duplicates)
     # the executor first: a scheduler that cannot be reached leaves the output untouched
     handle = None if executor is not None else make_executor(workers, scheduler, oversubscribe)
     ex = executor if executor is not None else handle.executor  # type: ignore[union-attr]
@@ -883,7 +882,7 @@ def _run_sweep_locked(
         disable=not _use_progress(progress),
         dynamic_ncols=True,
     )
-    failed = 0
+    failed = ran = 0
     cancelled = False
     log = path.with_name(path.name + ".errors.log")
     try:
@@ -894,6 +893,7 @@ def _run_sweep_locked(
                 with log.open("a") as fh:
                     fh.write(f"run {row['run']} (run_id {row['run_id']}):\n{tb}\n")
             table.add(row)
+            ran += 1
             failed += row["status"] != "ok"
             bar.update(1)
             bar.set_postfix(failed=failed, refresh=False)
@@ -909,9 +909,9 @@ def _run_sweep_locked(
     return SweepResult(
         path,
         table.rows,
-        total=total,
-        skipped=total - n_todo,
-        ran=n_todo,
+        total=len(table.rows),
+        skipped=len(table.rows) - ran,
+        ran=ran,
         failed=sum(r["status"] != "ok" for r in table.rows),
         parquet=pq_path,
         torn=dropped,
