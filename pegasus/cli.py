@@ -69,15 +69,16 @@ def _cmd_model(args: argparse.Namespace) -> int:
         _print_json(summary, "-")
         return 0
     print(
-        f"robot        {summary['name']}  ({summary['dof']} joints, "
+        f"robot        {_clean(summary['name'])}  ({summary['dof']} joints, "
         f"{summary['coordinates']} coordinates)"
     )
-    print(f"tip frame    {summary['tip_frame']}")
+    print(f"tip frame    {_clean(summary['tip_frame'])}")
     print(f"gravity      {summary['gravity_m_s2']} m/s^2")
     print("joints       name            type                         lower [rad]  upper [rad]")
     for j in summary["joints"]:
         print(
-            f"             {j['name']:<15} {j['type']:<28} {j['lower']:>10.4f}  {j['upper']:>10.4f}"
+            f"             {_clean(j['name']):<15} {j['type']:<28} {j['lower']:>10.4f}  "
+            f"{j['upper']:>10.4f}"
         )
     print(
         "link masses  "
@@ -170,7 +171,7 @@ def _print_summary(m: dict[str, Any], args: argparse.Namespace) -> None:
         return "-" if x is None else format(x, spec)
 
     print(
-        f"scenario {m['scenario']}: {m['controller']} ({m['mode']} feedback), "
+        f"scenario {_clean(m['scenario'])}: {m['controller']} ({m['mode']} feedback), "
         f"{m['duration_s']:g} s at {m['control_rate_hz']:g} Hz"
     )
     print(
@@ -300,7 +301,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     if args.json == "-":
         return 0
     print(
-        f"scenario {scenario.name}: final force over the last second, joint errors "
+        f"scenario {_clean(scenario.name)}: final force over the last second, joint errors "
         "max |q - q_d| over the last second"
     )
     print(
@@ -345,7 +346,7 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     if args.json:
         _print_json(out, args.json)
         return 0
-    print(f"H-infinity design on the (x2, x3) model (scenario {scenario.name})")
+    print(f"H-infinity design on the (x2, x3) model (scenario {_clean(scenario.name)})")
     print(f"  rho = {out['rho']:g}, nu = {out['nu']}, mu = {out['mu']}")
     print(f"  q_d = {np.round(np.degrees(setup.q_d), 4).tolist()} deg")
     print(

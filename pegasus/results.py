@@ -161,6 +161,8 @@ def save_result(result: SimulationResult, path: str | os.PathLike[str]) -> Path:
     try:
         with open(tmp, "xb") as fh:
             np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
+            fh.flush()
+            os.fsync(fh.fileno())  # on the disk before the rename (a crash keeps the old file)
         os.replace(tmp, p)
     except BaseException:
         try:

@@ -664,12 +664,19 @@ def test_diverged_run_keeps_scenario_q_d_controller_and_seed(tmp_path):
 
 
 # ----------------------------------------------------------------------------- 12: inputs
+def _deep(x, depth):
+    for _ in range(depth):
+        x = [x]
+    return x
+
+
 @pytest.mark.parametrize("kw, match", [
     ({"q0": [0.0, -2.0, 0.0]}, "outside its limits"),
     ({"t0": float("nan")}, "t0"),
     ({"duration": True}, "duration"),
     ({"q0": np.array([0.3, 0.7, 0.7]) + 1e-3j}, "real numbers"),
     ({"q0": ["0.3", "0.7", "0.7"]}, "real numbers"),
+    ({"q0": _deep([0.3, 0.7, 0.7], 5000)}, "real numbers"),
 ])
 def test_simulate_refuses_silently_accepted_inputs(pegasus_robot, kw, match):
     """12: q0 outside the joint limits, t0 = nan, duration=True, complex or string arrays
@@ -921,3 +928,15 @@ def test_fresh_sweep_starts_without_building_every_point(tmp_path, monkeypatch):
         sw.run_sweep(spec, tmp_path / "r.csv", workers=1, progress=False)
     assert calls == [0, 1, 2] and time.perf_counter() - t < 2.0
     assert len(sw.read_table(tmp_path / "r.csv")) == 2
+
+
+def test_simulate_prints_a_hostile_name_escaped(tmp_path, capsys):
+    """12: a scenario named with an ANSI escape is printed escaped by `simulate`."""
+    from pegasus.cli import main
+    from pegasus.scenario import paper_scenario
+
+    sc = tmp_path / "ansi.toml"
+    sc.write_text(paper_scenario().replace(name="x\x1b[2Jy").to_toml())
+    assert main(["simulate", str(sc), "--duration", "0.05"]) == 0
+    out = capsys.readouterr().out
+    assert "\x1b" not in out and "x\\x1b[2Jy" in out

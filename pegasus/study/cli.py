@@ -185,6 +185,7 @@ def cmd_heatmap(args: argparse.Namespace) -> int:
 
 
 MAX_CELLS = 12  # distinct values per heatmap axis; a continuous axis is binned beyond
+MAX_CATEGORIES = 60  # distinct text values per heatmap axis (they cannot be binned)
 
 
 def heatmap_grid(
@@ -222,6 +223,11 @@ def _axis(rows: list[dict[str, Any]], col: str) -> tuple[list[Any], Any]:
         raise PegasusError(f"column {col!r} has no values")
     nums = [v for v in vals if isinstance(v, int | float) and not isinstance(v, bool)]
     if len(vals) <= MAX_CELLS or len(nums) != len(vals):
+        if len(vals) > MAX_CATEGORIES:
+            raise ParameterError(
+                f"column {col!r} has {len(vals)} distinct non-numeric values; a heatmap axis "
+                f"holds at most {MAX_CATEGORIES}: choose another column"
+            )
         labels = sorted(vals, key=_sort_key)
         return labels, lambda v: v
     arr = np.array(nums, dtype=float)
