@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import stat
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -875,20 +876,59 @@ def test_broken_pipe_exits_quietly():
     assert p.wait(timeout=60) == 141 and "Traceback" not in err and err == ""
 
 
-def test_numba_cache_dir_elsewhere_is_checked_too(fresh_cache, chain_p, tmp_path, monkeypatch):
-    """1: with NUMBA_CACHE_DIR set, numba keeps the chain's pickles there: that folder is
-    held to the same rule (a world-writable one is refused)."""
+def test_numba_cache_dir_elsewhere_holds_no_pegasus_pickles(fresh_cache, chain_p, tmp_path,
+                                                          monkeypatch):
+    """1: with NUMBA_CACHE_DIR set (here to a world-writable folder), numba still keeps the
+    chain's pickles beside the verified source, never there."""
     from numba.core import config
 
-    P, _, _ = chain_p
+    P, _, key = chain_p
     shared = tmp_path / "numba"
     shared.mkdir()
     os.chmod(shared, 0o777)
     monkeypatch.setattr(config, "CACHE_DIR", str(shared))
-    with pytest.warns(CacheWarning, match="writable by group or others"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CacheWarning)
         fn = codegen.chain_dynamics(P)
     _works(fn, P)
     assert list(shared.iterdir()) == []
+    assert list((fresh_cache / "chains" / "__pycache__").glob(f"chain_{key}*.nbi"))
+
+
+def test_kernel_cache_folder_is_checked(fresh_cache, tmp_path, monkeypatch):
+    """1: the kernels' numba folder (<cache>/numba/...) is created 0700 and used; if it or a
+    file in it is writable by others, the kernels are compiled without a cache (warning)."""
+    from pegasus.integration import _numba_cache
+
+    assert _numba_cache.kernel_cache_ok()
+    folder = _numba_cache.kernel_folder()
+    assert stat.S_IMODE(folder.stat().st_mode) == 0o700
+    planted = folder / "kernels._k_rhs-1.py311.nbi"
+    planted.write_bytes(b"pickle")
+    os.chmod(planted, 0o666)
+    with pytest.warns(CacheWarning, match="not caching the compiled kernels"):
+        assert not _numba_cache.kernel_cache_ok()
+    os.chmod(planted, 0o600)
+    os.chmod(folder, 0o777)
+    with pytest.warns(CacheWarning, match="writable by group or others"):
+        assert not _numba_cache.kernel_cache_ok()
+
+
+def test_numba_locator_puts_pegasus_files_in_the_private_folder(fresh_cache):
+    """1: the locator maps a kernel to <cache>/numba, a chain to chains/__pycache__, and
+    declines any other file (numba's own locators then apply)."""
+    from pegasus.integration import _numba_cache, kernels
+
+    def f():
+        pass
+
+    loc = _numba_cache.PrivateLocator.from_function(f, kernels.__file__)
+    assert loc is not None and Path(loc.get_cache_path()) == _numba_cache.kernel_folder()
+    chain = fresh_cache / "chains" / "chain_x.py"
+    loc = _numba_cache.PrivateLocator.from_function(f, str(chain))
+    assert loc is not None
+    assert Path(loc.get_cache_path()) == (fresh_cache / "chains" / "__pycache__").resolve()
+    assert _numba_cache.PrivateLocator.from_function(f, "/usr/lib/other.py") is None
 
 
 def test_bad_header_value_names_the_file_and_the_key(saved, tmp_path):

@@ -453,14 +453,7 @@ def cache_dir() -> Path:
 
 
 def _numba_dir(chains: Path) -> Path:
-    """The folder numba keeps the compiled code of a chain in (its index and data pickles)."""
-    from numba.core import config
-    from numba.core.caching import _CacheLocator
-
-    user_dir = getattr(config, "CACHE_DIR", "")
-    if user_dir:  # NUMBA_CACHE_DIR: numba's user-provided locator
-        probe = str(chains / "chain_x.py")
-        return Path(user_dir) / _CacheLocator.get_suitable_cache_subpath(probe)
+    """The folder numba keeps a chain's compiled code in (`_numba_cache.PrivateLocator`)."""
     return chains / "__pycache__"
 
 
@@ -527,6 +520,10 @@ def _compile(src: str, key: str, path: Path | None) -> Any:
     """
     if path is None:
         src = src.replace("cache=True", "cache=False", 1)
+    if path is not None:
+        from pegasus.integration import _numba_cache
+
+        _numba_cache.install()  # numba's files beside the verified source, nowhere else
     filename = str(path) if path is not None else f"<pegasus chain {key}>"
     name = f"_pegasus_chain_{key}"
     mod = types.ModuleType(name)

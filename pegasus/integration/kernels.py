@@ -13,7 +13,8 @@ Why: a Python-level right-hand side costs ~100 us (Pinocchio calls and small num
 
 How: every function here is also valid (slow) Python; `_compiled()` imports numba on first
 use (never at ``import pegasus``), replaces these module globals by their ``numba.njit(
-cache=True, _nrt=False)`` versions (cached on disk next to this module; no reference
+cache=True, _nrt=False)`` versions (cached on disk in ``$PEGASUS_CACHE_DIR/numba``, see
+`pegasus.integration._numba_cache`; no reference
 counting, since nothing here allocates) and keeps the Python ones under ``name + "_py"`` in
 `_KERNELS`. The kernels read the plant's parameters from the tuple P that
 `pegasus.integration.kernel_params._kernel_params` packs (its docstring gives the layout).
@@ -976,6 +977,9 @@ def _compiled() -> dict[str, Any]:
     """
     if not _KERNELS:
         numba = importlib.import_module("numba")
+        from pegasus.integration._numba_cache import kernel_cache_ok
+
+        cache = kernel_cache_ok()  # numba's pickles only in the verified private folder
         g = globals()
         g["_call_chain"] = importlib.import_module(
             "pegasus.integration._chain_call"
@@ -984,7 +988,7 @@ def _compiled() -> dict[str, Any]:
             _KERNELS[name + "_py"] = g[name]
         for name in _KERNEL_NAMES:
             opts = {"inline": "always"} if name in _INLINE else {}
-            g[name] = numba.njit(cache=True, nogil=True, **_no_nrt(), **opts)(g[name])
+            g[name] = numba.njit(cache=cache, nogil=True, **_no_nrt(), **opts)(g[name])
         for name in _KERNEL_NAMES:
             _KERNELS[name] = g[name]
     return _KERNELS

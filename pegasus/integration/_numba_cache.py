@@ -1,0 +1,98 @@
+"""numba's on-disk cache of pegasus code: only inside the verified private cache folder.
+
+What: `install` puts `PrivateLocator` first in numba's list of cache locators. For a file of
+the pegasus package (the kernels) it keeps the compiled code in ``<cache>/numba/``; for a
+generated chain (``<cache>/chains/chain_<hash>.py``) in ``<cache>/chains/__pycache__``; for
+any other file it declines and numba's own locators apply. `kernel_cache_ok` checks that
+folder (`pegasus._safe_io.private_dir`) and the files in it before the kernels are compiled.
+
+Why: numba's index (``.nbi``) and data (``.nbc``) files are pickles, loaded with
+`pickle.loads`: whoever can write them runs code in the next simulation. By default numba
+keeps them beside the module (``pegasus/integration/__pycache__``, which another user of a
+shared, group-writable environment may have created), in ``NUMBA_CACHE_DIR`` or in a
+per-user folder, none of them checked. Here they live only where pegasus has checked that
+nobody else can write; if that folder is refused, the kernels are compiled without a cache
+(about 30 s per process) and a `CacheWarning` says so.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Any
+
+from numba.core import caching
+from numba.core.caching import _CacheLocator, _SourceFileBackedLocatorMixin
+
+from pegasus import _safe_io
+from pegasus.errors import CacheWarning
+
+_PACKAGE = Path(__file__).resolve().parents[1]  # the pegasus package folder
+
+
+def _cache_root() -> Path:
+    from pegasus.integration.codegen import cache_dir
+
+    return cache_dir()
+
+
+class PrivateLocator(_SourceFileBackedLocatorMixin, _CacheLocator):
+    """numba cache locator for pegasus files: the private cache folder, or decline."""
+
+    def __init__(self, py_func: Any, py_file: str, cache_path: Path) -> None:
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno
+        self._cache_path = str(cache_path)
+
+    def get_cache_path(self) -> str:
+        """The folder of this function's index and data files."""
+        return self._cache_path
+
+    @classmethod
+    def from_function(cls, py_func: Any, py_file: str) -> PrivateLocator | None:
+        """A locator for a pegasus kernel or generated chain, else None (numba's own)."""
+        path = Path(py_file).resolve()
+        root = _cache_root().resolve()
+        if path.parent == root / "chains":
+            where = root / "chains" / "__pycache__"
+        elif _PACKAGE in path.parents:
+            where = root / "numba" / cls.get_suitable_cache_subpath(str(path))
+        else:
+            return None
+        return cls(py_func, py_file, where)
+
+
+def install() -> None:
+    """Put `PrivateLocator` first in numba's locators (once per process)."""
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    locators = impl._locator_classes
+    if PrivateLocator not in locators:
+        locators.insert(0, PrivateLocator)
+
+
+def kernel_folder() -> Path:
+    """Where the kernels' compiled code is kept."""
+    return _cache_root() / "numba" / PrivateLocator.get_suitable_cache_subpath(
+        str(_PACKAGE / "integration" / "kernels.py"))
+
+
+def kernel_cache_ok() -> bool:
+    """True if the kernels may be cached on disk (the folder and its files are private).
+
+    Otherwise a `CacheWarning` names the path and the reason, and the caller compiles the
+    kernels with ``cache=False``.
+    """
+    folder = kernel_folder()
+    reason = (_safe_io.private_dir(_cache_root()) or _safe_io.private_dir(folder.parent)
+              or _safe_io.private_dir(folder) or _safe_io.unsafe_files(folder, ""))
+    if reason is None:
+        install()
+        return True
+    warnings.warn(
+        f"pegasus: not caching the compiled kernels: {reason}; they are compiled in memory "
+        "(about 30 s per process). Fix: make the folder yours alone (chmod 700, chown) or set "
+        "PEGASUS_CACHE_DIR to a private folder",
+        CacheWarning,
+        stacklevel=4,
+    )
+    return False
