@@ -64,7 +64,7 @@ class PrivateLocator(_SourceFileBackedLocatorMixin, _CacheLocator):
 
 def install() -> None:
     """Put `PrivateLocator` first in numba's locators (once per process)."""
-    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    impl: Any = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
     locators = impl._locator_classes
     if PrivateLocator not in locators:
         locators.insert(0, PrivateLocator)
