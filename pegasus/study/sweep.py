@@ -24,15 +24,19 @@ A scalar value of a per-joint field broadcasts to every joint (as in scenario fi
 ``{low, high}`` is sampled uniformly (``log = true``: log-uniformly) in a random sweep, and
 gives ``num`` evenly (log-evenly) spaced values in a grid; ``integer = true`` rounds.
 
-Results: one CSV row per run with ``run`` (index in the expansion order), ``run_id`` (a stable
-hash of the parameter values and of the base scenario, controller, mode and duration),
+Results: one CSV row per run with ``run`` (index in the expansion order of this spec),
+``run_id`` (a stable hash of the parameter values, the base scenario's text, the bytes of its
+URDF, the pegasus version, and the controller, mode and duration),
 ``status`` ("ok", "diverged" or "error"), ``error`` (the one-line message of a failed run),
 the parameters and the metrics of `pegasus.metrics.rebound_metrics` (per-joint lists
 flattened to ``name_0 .. name_{n-1}``; the machine-dependent timing metrics are left out so
-that the same spec gives the same table). Rows are appended and flushed as runs finish (in
+that the same spec gives the same table) and, last, ``row_sha`` (a checksum of the row's
+cells, `pegasus.study._rows`). Rows are appended, flushed and fsynced as runs finish (in
 completion order); at the end the file is rewritten sorted by ``run`` (atomically), so the
-same spec and seed give a byte-identical CSV. ``resume=True`` reads an interrupted CSV and
-skips the run ids it already holds. A Parquet copy (``.parquet`` next to the CSV) is written
+same spec and seed give a byte-identical CSV. ``resume=True`` reads an interrupted CSV, drops
+the rows whose checksum does not match (torn by a kill or a full disk), renumbers the others
+from this spec's points and skips their run ids. The output is locked (``OUT.lock``) while a
+sweep writes it. A Parquet copy (``.parquet`` next to the CSV) is written
 when pyarrow is installed.
 """
 
