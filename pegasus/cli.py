@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
@@ -68,15 +69,16 @@ def _cmd_model(args: argparse.Namespace) -> int:
         _print_json(summary, "-")
         return 0
     print(
-        f"robot        {summary['name']}  ({summary['dof']} joints, "
+        f"robot        {_clean(summary['name'])}  ({summary['dof']} joints, "
         f"{summary['coordinates']} coordinates)"
     )
-    print(f"tip frame    {summary['tip_frame']}")
+    print(f"tip frame    {_clean(summary['tip_frame'])}")
     print(f"gravity      {summary['gravity_m_s2']} m/s^2")
     print("joints       name            type                         lower [rad]  upper [rad]")
     for j in summary["joints"]:
         print(
-            f"             {j['name']:<15} {j['type']:<28} {j['lower']:>10.4f}  {j['upper']:>10.4f}"
+            f"             {_clean(j['name']):<15} {j['type']:<28} {j['lower']:>10.4f}  "
+            f"{j['upper']:>10.4f}"
         )
     print(
         "link masses  "
@@ -169,7 +171,7 @@ def _print_summary(m: dict[str, Any], args: argparse.Namespace) -> None:
         return "-" if x is None else format(x, spec)
 
     print(
-        f"scenario {m['scenario']}: {m['controller']} ({m['mode']} feedback), "
+        f"scenario {_clean(m['scenario'])}: {m['controller']} ({m['mode']} feedback), "
         f"{m['duration_s']:g} s at {m['control_rate_hz']:g} Hz"
     )
     print(
@@ -233,9 +235,9 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         return 0
     saved = md.get("result_file", {})
     print(
-        f"result {args.result}: scenario {metrics['scenario']}, status {result.status}, "
-        f"saved {saved.get('created_utc', '-')} by pegasus "
-        f"{(saved.get('versions') or {}).get('pegasus', '-')}"
+        f"result {_clean(args.result)}: scenario {_clean(metrics['scenario'])}, status "
+        f"{_clean(result.status)}, saved {_clean(saved.get('created_utc', '-'))} by pegasus "
+        f"{_clean((saved.get('versions') or {}).get('pegasus', '-'))}"
     )
     print(
         f"  {metrics['duration_s']:g} s at {metrics['control_rate_hz']:g} Hz, contacts "
@@ -252,15 +254,19 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 def _metric_settings(scenario_toml: Any) -> tuple[float, float]:
     """(metrics_window_s, settling_band_N) of a stored scenario, or the defaults."""
+    from pegasus.errors import ResultError
     from pegasus.scenario import Scenario, SimulationSpec
 
     default = SimulationSpec()
     if isinstance(scenario_toml, str):
         try:
             sim = Scenario.from_toml_text(scenario_toml).simulation
-            return sim.metrics_window_s, sim.settling_band_N
-        except PegasusError:
-            pass
+        except PegasusError as exc:  # never silently fall back to other metric windows
+            raise ResultError(
+                f"the result's stored scenario cannot be read ({_one_line(exc)}); its metric "
+                "window is unknown: re-run the scenario with this pegasus"
+            ) from None
+        return sim.metrics_window_s, sim.settling_band_N
     return default.metrics_window_s, default.settling_band_N
 
 
@@ -295,7 +301,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     if args.json == "-":
         return 0
     print(
-        f"scenario {scenario.name}: final force over the last second, joint errors "
+        f"scenario {_clean(scenario.name)}: final force over the last second, joint errors "
         "max |q - q_d| over the last second"
     )
     print(
@@ -340,7 +346,7 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     if args.json:
         _print_json(out, args.json)
         return 0
-    print(f"H-infinity design on the (x2, x3) model (scenario {scenario.name})")
+    print(f"H-infinity design on the (x2, x3) model (scenario {_clean(scenario.name)})")
     print(f"  rho = {out['rho']:g}, nu = {out['nu']}, mu = {out['mu']}")
     print(f"  q_d = {np.round(np.degrees(setup.q_d), 4).tolist()} deg")
     print(
@@ -437,24 +443,58 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_BAD_INPUT
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        try:
+            status = int(args.func(args))
+        except BrokenPipeError:  # `pegasus model | head`: the reader is gone, stop quietly
+            _silence_stdout()
+            return EXIT_BROKEN_PIPE
+        except SimulationDiverged as exc:
+            return _fail(f"simulation diverged: {_one_line(exc)}", caught, EXIT_DIVERGED)
+        except (PegasusError, OSError, ValueError, RecursionError) as exc:
+            return _fail(_one_line(exc), caught, EXIT_BAD_INPUT)
+        except KeyboardInterrupt:
+            print("pegasus: interrupted", file=sys.stderr)
+            return 130
+    for w in _unique(caught):  # one line each, no source line
+        print(f"pegasus: warning: {w}", file=sys.stderr)
+    return status
+
+
+EXIT_BROKEN_PIPE = 141  # as a process killed by SIGPIPE (128 + 13)
+
+
+def _unique(caught: list[warnings.WarningMessage]) -> list[str]:
+    return list(dict.fromkeys(_clean(" ".join(str(w.message).split())) for w in caught))
+
+
+def _fail(message: str, caught: list[warnings.WarningMessage], status: int) -> int:
+    """The error line, with the warnings that came before it folded in (one line)."""
+    notes = _unique(caught)
+    extra = f" (after warning: {'; '.join(notes)})" if notes else ""
+    print(f"pegasus: error: {message}{extra}", file=sys.stderr)
+    return status
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush does not fail again."""
+    import os
+
     try:
-        return int(args.func(args))
-    except SimulationDiverged as exc:
-        print(f"pegasus: error: simulation diverged: {_one_line(exc)}", file=sys.stderr)
-        return EXIT_DIVERGED
-    except PegasusError as exc:
-        print(f"pegasus: error: {_one_line(exc)}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except (OSError, ValueError) as exc:
-        print(f"pegasus: error: {_one_line(exc)}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("pegasus: interrupted", file=sys.stderr)
-        return 130
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
+    return _clean(" ".join(str(exc).split()))
+
+
+def _clean(text: Any) -> str:
+    """``text`` safe for a terminal: control characters (ANSI escapes) shown escaped."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -26,7 +26,7 @@ from typing import Any, Literal, Union, cast, get_args, get_origin
 import numpy as np
 from numpy.typing import NDArray
 
-from pegasus.errors import PegasusError, ScenarioError
+from pegasus.errors import PegasusError, ScenarioError, SimulationDiverged
 
 if typing.TYPE_CHECKING:
     from pegasus.simulator import IntegratorOptions
@@ -188,12 +188,18 @@ class Scenario:
     def from_toml(cls, path: str | Path) -> Scenario:
         """Read and validate a scenario file."""
         p = Path(path)
+        if p.is_dir():
+            raise ScenarioError(f"scenario file {str(p)!r} is a folder; give a .toml file")
         if not p.is_file():
             raise ScenarioError(f"scenario file {str(p)!r} does not exist")
         try:
             data = tomllib.loads(p.read_text())
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise ScenarioError(f"scenario file {str(p)!r} is not valid TOML: {exc}") from None
+        except RecursionError:
+            raise ScenarioError(
+                f"scenario file {str(p)!r} nests arrays or tables too deeply; not a scenario"
+            ) from None
         return cls.from_dict(data, source=str(p))
 
     @classmethod
@@ -203,6 +209,8 @@ class Scenario:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise ScenarioError(f"scenario text is not valid TOML: {exc}") from None
+        except RecursionError:
+            raise ScenarioError("scenario text nests arrays or tables too deeply") from None
         return cls.from_dict(data)
 
     @classmethod
@@ -245,18 +253,14 @@ class Scenario:
 
     def to_toml(self) -> str:
         """The scenario as TOML text (round-trips through `from_toml_text`)."""
-        lines = [
-            f"name = {_toml_value(self.name)}",
-            f"description = {_toml_value(self.description)}",
-            "",
-        ]
-        for sec, values in self.to_dict().items():
-            if not isinstance(values, dict):
-                continue
-            lines.append(f"[{sec}]")
-            lines += [f"{k} = {_toml_value(v)}" for k, v in values.items()]
-            lines.append("")
-        return "\n".join(lines)
+        import tomli_w
+
+        doc: dict[str, Any] = {"name": self.name, "description": self.description}
+        doc.update({k: v for k, v in self.to_dict().items() if isinstance(v, dict)})
+        try:  # a real writer: any name (newlines, quotes, control characters) is escaped
+            return tomli_w.dumps(doc)
+        except (TypeError, ValueError) as exc:
+            raise ScenarioError(f"cannot write the scenario as TOML: {exc}") from None
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with dotted-path changes in file units, e.g. ``{"controller.mu": [7, 9, 9]}``.
@@ -341,6 +345,19 @@ class Scenario:
                 f"disturbances.w0_seed must be an integer >= 0, got {self.disturbances.w0_seed}"
             )
         _sample_budget("simulation.duration_s", s.duration_s, s.control_rate_hz)
+        dup = sorted({j for j in self.robot.locked_joints if self.robot.locked_joints.count(j) > 1})
+        if dup:
+            raise ScenarioError(
+                f"robot.locked_joints lists {', '.join(map(repr, dup))} more than once; "
+                "name each joint once"
+            )
+        if self.reference.posture_weight < 0:
+            raise ScenarioError("reference.posture_weight must be >= 0 m^2/rad^2")
+        cp = self.reference.contact_point_m
+        if cp is not None and len(cp) != 3:
+            raise ScenarioError(
+                f"reference.contact_point_m must be 3 numbers [x, y, z] in m, got {len(cp)}"
+            )
         if self.robot.model == "urdf" and self.robot.urdf is None:
             raise ScenarioError("robot.model = 'urdf' needs robot.urdf = 'path/to.urdf'")
         if self.robot.model != "pegasus" and self.robot.tip_frame is None:
@@ -363,20 +380,6 @@ def _section_types() -> dict[str, type]:
 
 def _toml_key(field_name: str) -> str:
     return field_name.rstrip("_")
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise ScenarioError(f"cannot write {v!r} to TOML")
 
 
 @functools.cache
@@ -411,8 +414,14 @@ def _coerce(raw: Any, tp: Any, where: str) -> Any:
         return tuple(_coerce(x, elem, where) for x in raw)
     if tp is float:
         if isinstance(raw, bool) or not isinstance(raw, int | float):
-            raise ScenarioError(f"{where} must be a number, got {raw!r}")
-        x = float(raw)
+            raise ScenarioError(f"{where} must be a number, got {raw!r:.40}")
+        try:
+            x = float(raw)
+        except OverflowError:  # an integer of hundreds of digits
+            raise ScenarioError(
+                f"{where} is an integer of {len(str(abs(raw)))} digits, beyond any float; "
+                "give a number below 1e308"
+            ) from None
         if not math.isfinite(x):
             raise ScenarioError(f"{where} must be finite, got {raw!r}")
         return x
@@ -737,31 +746,35 @@ def run_scenario(
     setup = build(scenario, controller=controller, mode=mode)
     sim = scenario.simulation
     t0 = time.perf_counter()
-    result = simulate(
-        setup.robot,
-        q0=setup.q0,
-        v0=setup.v0,
-        duration=duration or sim.duration_s,
-        wall=setup.wall,
-        friction=setup.friction,
-        controller=setup.controller,
-        control_rate=sim.control_rate_hz,
-        torque_disturbance=setup.torque_disturbance,
-        friction_disturbance=setup.friction_disturbance,
-        sensor_noise=setup.sensor_noise,
-        options=options or IntegratorOptions(rtol=sim.rtol, atol=sim.atol),
-    )
+    run_metadata = {
+        "scenario": scenario.name,
+        "scenario_toml": scenario.to_toml(),
+        "controller": setup.kind,
+        "mode": setup.mode,
+        "q_d": setup.q_d.copy(),
+        "force_ref_N": setup.force_ref,
+    }
+    try:
+        result = simulate(
+            setup.robot,
+            q0=setup.q0,
+            v0=setup.v0,
+            duration=duration or sim.duration_s,
+            wall=setup.wall,
+            friction=setup.friction,
+            controller=setup.controller,
+            control_rate=sim.control_rate_hz,
+            torque_disturbance=setup.torque_disturbance,
+            friction_disturbance=setup.friction_disturbance,
+            sensor_noise=setup.sensor_noise,
+            options=options or IntegratorOptions(rtol=sim.rtol, atol=sim.atol),
+        )
+    except SimulationDiverged as exc:  # the partial run keeps what produced it (a saved file)
+        if exc.result is not None:
+            exc.result.metadata.update(run_metadata)
+        raise
     result.info.setdefault("wall_time_s", time.perf_counter() - t0)
-    result.metadata.update(
-        {
-            "scenario": scenario.name,
-            "scenario_toml": scenario.to_toml(),
-            "controller": setup.kind,
-            "mode": setup.mode,
-            "q_d": setup.q_d.copy(),
-            "force_ref_N": setup.force_ref,
-        }
-    )
+    result.metadata.update(run_metadata)
     metrics = closed_loop_metrics(
         result,
         setup.q_d,

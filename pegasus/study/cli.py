@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +40,11 @@ def add_commands(subparsers: Any) -> None:
     )
     p.add_argument("--overwrite", action="store_true", help="replace an existing table")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--oversubscribe",
+        action="store_true",
+        help="allow more than 4 local workers per core",
+    )
     p.set_defaults(func=cmd_sweep)
 
     p = subparsers.add_parser(
@@ -64,7 +70,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     """``pegasus sweep``."""
     from pegasus.study.sweep import check_workers, load_sweep_spec, run_sweep
 
-    check_workers(args.workers)
+    check_workers(args.workers, args.oversubscribe)
     spec = load_sweep_spec(args.spec)
     res = run_sweep(
         spec,
@@ -74,12 +80,23 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         resume=args.resume,
         overwrite=args.overwrite,
         progress=False if args.no_progress else None,
+        oversubscribe=args.oversubscribe,
     )
     extra = f" and {res.parquet}" if res.parquet else ""
+    torn = f", {res.torn} torn row(s) re-run" if res.torn else ""
     print(
-        f"{res.total} runs ({res.skipped} resumed, {res.ran} run, {res.failed} failed) "
+        f"{res.total} runs ({res.skipped} resumed, {res.ran} run, {res.failed} failed{torn}) "
         f"-> {res.path}{extra}"
     )
+    if res.error_log is not None:
+        print(f"pegasus: warning: unexpected errors, tracebacks in {res.error_log}",
+              file=sys.stderr)
+    if res.rows and res.failed == len(res.rows):
+        first = res.rows[0].get("error", "")
+        raise PegasusError(
+            f"every run of the sweep failed (run 0: {first}); the table {res.path} holds "
+            "the error of each run"
+        )
     return 0
 
 
@@ -162,26 +179,67 @@ def cmd_heatmap(args: argparse.Namespace) -> int:
     return 0
 
 
+MAX_CELLS = 12  # distinct values per heatmap axis; a continuous axis is binned beyond
+MAX_CATEGORIES = 60  # distinct text values per heatmap axis (they cannot be binned)
+
+
 def heatmap_grid(
     rows: list[dict[str, Any]], x: str, y: str, metric: str
 ) -> tuple[list[list[float]], list[Any], list[Any]]:
-    """Mean of ``metric`` per (y, x) cell (rows failed or without a value are left out: NaN)."""
-    xs = sorted({r[x] for r in rows if r[x] is not None}, key=_sort_key)
-    ys = sorted({r[y] for r in rows if r[y] is not None}, key=_sort_key)
-    if not xs or not ys:
-        raise PegasusError(f"columns {x!r} and {y!r} have no values")
+    """Mean of ``metric`` per (y, x) cell (rows failed or without a value are left out: NaN).
+
+    An axis with more than `MAX_CELLS` distinct numbers (a random sweep) is cut into
+    `MAX_CELLS` equal bins, labelled by their centres (log-spaced bins if its values are
+    positive, span more than two decades and their median is nearer the geometric than the
+    arithmetic middle, as for a ``log = true`` range); other axes keep one cell per value.
+    """
+    xs, xkey = _axis(rows, x)
+    ys, ykey = _axis(rows, y)
     sums: dict[tuple[Any, Any], list[float]] = {}
     for r in rows:
         v = r.get(metric)
         if isinstance(v, bool):
             v = float(v)
-        if isinstance(v, int | float):
-            sums.setdefault((r[y], r[x]), []).append(float(v))
+        if isinstance(v, int | float) and r[x] is not None and r[y] is not None:
+            sums.setdefault((ykey(r[y]), xkey(r[x])), []).append(float(v))
     grid = [
         [float(sum(c) / len(c)) if (c := sums.get((yy, xx))) else math.nan for xx in xs]
         for yy in ys
     ]
     return grid, xs, ys
+
+
+def _axis(rows: list[dict[str, Any]], col: str) -> tuple[list[Any], Any]:
+    """The axis labels of a column and the map from a cell value to its label."""
+    import numpy as np
+
+    vals = {r[col] for r in rows if r[col] is not None}
+    if not vals:
+        raise PegasusError(f"column {col!r} has no values")
+    nums = [v for v in vals if isinstance(v, int | float) and not isinstance(v, bool)]
+    if len(vals) <= MAX_CELLS or len(nums) != len(vals):
+        if len(vals) > MAX_CATEGORIES:
+            raise ParameterError(
+                f"column {col!r} has {len(vals)} distinct non-numeric values; a heatmap axis "
+                f"holds at most {MAX_CATEGORIES}: choose another column"
+            )
+        labels = sorted(vals, key=_sort_key)
+        return labels, lambda v: v
+    arr = np.array(nums, dtype=float)
+    lo, hi = float(arr.min()), float(arr.max())
+    log = False
+    if lo > 0 and hi / lo > 100:  # log bins if the values look log-spaced: the median is
+        med = float(np.median(arr))  # nearer the geometric than the arithmetic mid-range
+        log = abs(math.log(med / math.sqrt(lo * hi))) < abs(math.log(med / (0.5 * (lo + hi))))
+    edges = np.geomspace(lo, hi, MAX_CELLS + 1) if log else np.linspace(lo, hi, MAX_CELLS + 1)
+    centres = np.sqrt(edges[:-1] * edges[1:]) if log else 0.5 * (edges[:-1] + edges[1:])
+    labels = [float(c) for c in centres]
+
+    def key(v: Any) -> Any:
+        i = int(np.clip(np.searchsorted(edges, float(v), side="right") - 1, 0, MAX_CELLS - 1))
+        return labels[i]
+
+    return labels, key
 
 
 def _sort_key(v: Any) -> tuple[int, Any]:
