@@ -142,7 +142,7 @@ def test_readme_rebound_table_rows_on_a_small_grid(tmp_path):
     laws rebound on the stiff wall, the H-infinity law also from Table 2's start, and
     computed torque still does not; on the 1e3 N/m wall nothing rebounds from Table 2's start.
     """
-    new = run_rebounds(paper_scenario(), tmp_path / "new", SMALL, workers=1, figure=False,
+    new = run_rebounds(paper_scenario(), tmp_path / "new", SMALL, workers=1, figure=True,
                        progress=False)
     old = run_rebounds(load_scenario("paper-sign"), tmp_path / "old", SMALL, workers=1,
                        figure=False, progress=False)
@@ -166,6 +166,9 @@ def test_readme_rebound_table_rows_on_a_small_grid(tmp_path):
     with (tmp_path / "new" / "rebounds.csv").open() as fh:
         table = list(csv.DictReader(fh))
     assert len(table) == 32 and {r["approach"] for r in table} == {"start", "rest"}
+    # the figure: a PNG with one row of small heatmaps per controller
+    png = (tmp_path / "new" / "rebounds.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
 
 
 def test_switching_evidence_names_the_cause_of_the_sign_rebounds():

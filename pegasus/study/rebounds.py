@@ -335,9 +335,9 @@ def plot_rebounds(rows: Sequence[dict[str, Any]], path: str | Path, grid: Reboun
     Each cell is a (wall stiffness, control rate) pair coloured by its rebound count (0:
     white; a failed run is marked "x"), the count written in it.
     """
-    from pegasus.viz.figures import _require_matplotlib
+    from pegasus.viz._mpl import figure_class
 
-    figure_cls = _require_matplotlib()
+    figure_cls = figure_class()
     from matplotlib.colors import BoundaryNorm, ListedColormap
 
     cols = [(a, m) for a in grid.approaches for m in grid.modes]
