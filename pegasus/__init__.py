@@ -10,6 +10,7 @@ from pegasus._blas import limit_blas_threads
 limit_blas_threads()
 
 from pegasus import errors, viz  # noqa: E402
+from pegasus._version import __version__  # noqa: E402
 from pegasus.control.base import Controller, Measurement  # noqa: E402
 from pegasus.disturbances import Sinusoid, WhiteNoise, paper_torque_disturbance  # noqa: E402
 from pegasus.dynamics import (  # noqa: E402
@@ -28,8 +29,6 @@ from pegasus.simulator import (  # noqa: E402
     SimulationResult,
     simulate,
 )
-
-__version__ = "0.1.0"
 
 __all__ = [
     "ContactEvent",

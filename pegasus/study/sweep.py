@@ -472,9 +472,11 @@ def run_point(task: dict[str, Any]) -> dict[str, Any]:
     ``task`` holds the base scenario TOML, the parameter changes, the run index and id and
     the controller, mode and duration overrides (plain data, so it pickles to any worker).
     """
+    from pegasus import __version__
     from pegasus.metrics import TIMING_KEYS
 
     row: dict[str, Any] = {
+        "pegasus_version": __version__,  # the version that computed the row, as saved results
         "run": task["index"],
         "run_id": task["run_id"],
         "status": "ok",
