@@ -6,7 +6,7 @@ Surface (12), with the integrator of u_inf written as a state eta (notes E17):
     x2 = q - q_d,  x3 = v,  eta(0) = nu x1(0) + mu x2(0) + x3(0)   so that s(0) = 0.
 
 Control law (13) with the gains nu and mu restored (E15), beta applied as a joint torque by
-default (E19, ``beta_mode="torque"``) or inside M as printed (``beta_mode="accel"``):
+default (E19, ``beta_mode="torque"``) or inside M as printed (``beta_mode="accel"``)::
 
     u = C(q, x3) x3 + G(q) + sigma0 x3 + x4 - tau_c(q)
         - M(q) [nu x2 + mu x3 - u_inf + lambda s (+ beta sgn s   if accel)]
