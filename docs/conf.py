@@ -121,6 +121,9 @@ def _check_coverage(app: Any, exception: Exception | None) -> None:
     wanted = {_canonical(n, getattr(pegasus, n)) for n in pegasus.__all__}
     wanted |= {f"{c.__module__}.{c.__qualname__}" for c in _public_classes()}
     missing = sorted(wanted - documented)
+    listed = (Path(app.srcdir) / "api" / "pegasus.rst").read_text()
+    missing += [f"pegasus.{n} (not listed on api/pegasus.rst)" for n in pegasus.__all__
+                if f"pegasus.{n}" not in listed]
     if missing:
         raise RuntimeError(f"API reference misses {len(missing)} public names: {missing}")
 
