@@ -107,6 +107,8 @@ JSON_KEYS = (
     "control_rate_hz",
     "wall_time_s",
     "real_time_factor",
+    "compile_time_s",
+    "initial_contact",
     "controller",
     "mode",
     "duration_s",
@@ -141,6 +143,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                 run.result.metadata[key] = run.metrics[key]
         save_result(run.result, args.save)
     metrics = {k: run.metrics.get(k) for k in JSON_KEYS}
+    metrics["compile_time_s"] = float(run.result.info.get("compile_time_s", 0.0))
     metrics["scenario"] = scenario.name
     metrics["q_d_rad"] = run.setup.q_d.tolist()
     metrics["events"] = [
@@ -184,7 +187,11 @@ def _print_summary(m: dict[str, Any], args: argparse.Namespace) -> None:
     print(f"  joint errors over the last second {err} deg")
     if m["gamma"] is not None:
         print(f"  H-infinity gamma {m['gamma']:.6g} (gamma_min {m['gamma_min']:.6g})")
-    print(f"  wall time {m['wall_time_s']:.3g} s ({m['real_time_factor']:.3g}x real time)")
+    compiling = m.get("compile_time_s") or 0.0
+    extra = f"; numba compile and cache load {compiling:.3g} s more" if compiling >= 0.05 else ""
+    print(
+        f"  wall time {m['wall_time_s']:.3g} s ({m['real_time_factor']:.3g}x real time{extra})"
+    )
     for flag, what in (
         (args.plot, "figure"),
         (args.html, "animation"),

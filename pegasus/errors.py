@@ -47,6 +47,24 @@ class ScenarioError(PegasusError, ValueError):
     """A scenario file has an unknown key, a wrong type or an invalid value."""
 
 
+class FloatingBase(ModelError):
+    """The robot has a floating base; load it with ``fixed_base=True`` to bolt it down."""
+
+
+class AmbiguousFrame(FrameNotFound):
+    """A frame name matches several frames of the model; ``matches`` lists them."""
+
+    def __init__(self, name: str, matches: list[str], available: list[str]) -> None:
+        self.matches = list(matches)
+        LookupError.__init__(
+            self,
+            f"frame {name!r} is ambiguous: the model has {len(self.matches)} frames of that "
+            f"name ({', '.join(self.matches)}); rename them in the URDF or pass a unique tip_frame",
+        )
+        self.name = name
+        self.available = list(available)
+
+
 class ForceUnreachable(PegasusError, ValueError):
     """The desired contact force cannot be produced by any reachable posture."""
 
@@ -57,6 +75,27 @@ class ForceUnreachable(PegasusError, ValueError):
 
 class InitialContact(PegasusError, ValueError):
     """The initial posture already touches or penetrates the wall."""
+
+
+class InitialPenetration(InitialContact):
+    """`simulate` was asked to start with the tip inside the wall; ``depth`` [m] says how deep.
+
+    Pass ``allow_initial_penetration=True`` to start there anyway (the wall then pushes from
+    the first instant, and the metrics count that as the first contact).
+    """
+
+    def __init__(self, message: str, depth: float) -> None:
+        self.depth = float(depth)
+        super().__init__(message)
+
+
+class ScenarioProblems(ScenarioError):
+    """Several problems of one scenario at once; ``problems`` lists each message."""
+
+    def __init__(self, source: str, problems: list[str]) -> None:
+        self.problems = list(problems)
+        body = "; ".join(self.problems)
+        super().__init__(f"{source}: {len(self.problems)} problems: {body}")
 
 
 class HinfInfeasible(PegasusError, ValueError):

@@ -2,12 +2,16 @@
 
 Definitions:
 
-* contacts: the number of contact onsets.
-* rebounds: releases after the first onset whose separation reaches more than
+* contacts: the number of contact onsets, plus one if the run starts in contact
+  (``simulate(..., allow_initial_penetration=True)``): that initial contact is the first.
+* rebounds: releases after the first contact whose separation reaches more than
   ``rebound_threshold`` (default 1e-6 m = 1 um) before the next onset or the end of the run,
   so numerical grazing at the wall does not count.
-* first_impact_time_s: time of the first onset (None if no contact).
-* impact_velocity_m_s: approach speed -n . v_tip at the first onset [m/s].
+* first_impact_time_s: time of the first onset (None if no contact); the start time if the
+  run starts in contact.
+* impact_velocity_m_s: approach speed -n . v_tip at the first onset [m/s]; None if the run
+  starts in contact (there is no impact to measure).
+* initial_contact: True if the run starts with the tip inside the wall.
 * peak_force_N: the largest wall force over the run [N].
 """
 
@@ -41,11 +45,19 @@ def basic_metrics(
     onsets = result.onsets
     first = onsets[0] if onsets else None
     F = result.contact_force
+    initial = bool(result.info.get("initial_contact", False))
+    if initial:
+        first_time: float | None = float(result.t[0]) if len(result.t) else None
+        impact_v: float | None = None
+    else:
+        first_time = None if first is None else float(first.time)
+        impact_v = None if first is None else float(-first.normal_velocity)
     return {
-        "contacts": len(onsets),
+        "contacts": len(onsets) + int(initial),
         "rebounds": count_rebounds(result, rebound_threshold),
-        "first_impact_time_s": None if first is None else float(first.time),
-        "impact_velocity_m_s": None if first is None else float(-first.normal_velocity),
+        "first_impact_time_s": first_time,
+        "impact_velocity_m_s": impact_v,
+        "initial_contact": initial,
         "peak_force_N": float(F.max()) if F.size else 0.0,
         "duration_s": result.duration,
         "control_rate_hz": float(result.control_rate),

@@ -18,6 +18,7 @@ import sys
 import time
 import types
 import typing
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -26,7 +27,8 @@ from typing import Any, Literal, Union, cast, get_args, get_origin
 import numpy as np
 from numpy.typing import NDArray
 
-from pegasus.errors import PegasusError, ScenarioError
+from pegasus.errors import PegasusError, ScenarioError, ScenarioProblems
+from pegasus.scenario_tools import did_you_mean, resolve_per_joint
 
 if typing.TYPE_CHECKING:
     from pegasus.simulator import IntegratorOptions
@@ -193,7 +195,7 @@ class Scenario:
             data = tomllib.loads(p.read_text())
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise ScenarioError(f"scenario file {str(p)!r} is not valid TOML: {exc}") from None
-        return cls.from_dict(data, source=str(p))
+        return cls.from_dict(_resolve_paths(data, p.parent), source=str(p))
 
     @classmethod
     def from_toml_text(cls, text: str) -> Scenario:
@@ -211,21 +213,32 @@ class Scenario:
             raise ScenarioError(f"{source}: a scenario is a table of sections")
         kwargs: dict[str, Any] = {}
         sections = {f.name: f for f in dataclasses.fields(cls)}
+        problems: list[str] = []
         for key, value in data.items():
             if key not in sections:
-                raise ScenarioError(
-                    f"{source}: unknown section or key {key!r}; valid: {', '.join(sections)}"
+                problems.append(
+                    f"{source}: unknown section or key {key!r}{did_you_mean(key, sections)}; "
+                    f"valid: {', '.join(sections)}"
                 )
+                continue
             f = sections[key]
             if f.name in ("name", "description"):
                 if not isinstance(value, str):
-                    raise ScenarioError(f"{source}: {key!r} must be a string")
+                    problems.append(f"{source}: {key!r} must be a string")
+                    continue
                 kwargs[key] = value
             else:
                 section_cls = _section_types()[key]
-                kwargs[key] = _parse_section(section_cls, value, f"{source}: [{key}]")
-        scenario = cls(**kwargs)
-        scenario.validate()
+                try:
+                    kwargs[key] = _parse_section(section_cls, value, f"{source}: [{key}]")
+                except ScenarioProblems as exc:
+                    problems += exc.problems
+                except ScenarioError as exc:
+                    problems.append(str(exc))
+        if not problems:
+            scenario = cls(**kwargs)
+            problems = scenario.problems()
+        _raise_problems(source, problems)
         return scenario
 
     def to_dict(self) -> dict[str, Any]:
@@ -282,57 +295,97 @@ class Scenario:
 
     # -------------------------------------------------------------------------- checks
     def validate(self) -> None:
-        """Cross-field checks (choices, ranges) with the key named in the message."""
-        c = self.controller
-        _choice("controller.kind", c.kind, CONTROLLERS)
-        _choice("controller.mode", c.mode, MODES)
-        _choice("controller.beta_mode", c.beta_mode, ("torque", "accel"))
-        _choice("controller.switching", c.switching, ("sign", "boundary-layer"))
-        _choice(
-            "controller.contact_feedforward", c.contact_feedforward, ("jacobian", "printed", "none")
-        )
-        _choice("hinf.g1", self.hinf.g1, ("linear", "nonlinear"))
-        s = self.simulation
-        _positive("simulation.duration_s", s.duration_s)
-        _positive("simulation.control_rate_hz", s.control_rate_hz)
-        _positive("simulation.rtol", s.rtol)
-        _positive("simulation.atol", s.atol)
-        _positive("simulation.metrics_window_s", s.metrics_window_s)
-        _positive("simulation.settling_band_N", s.settling_band_N)
-        _positive("wall.stiffness_N_m", self.wall.stiffness_N_m)
-        if self.wall.damping_N_s_m < 0:
-            raise ScenarioError("wall.damping_N_s_m must be >= 0 N s/m")
-        if self.wall.x0_m is None and (self.wall.point_m is None or self.wall.normal is None):
-            raise ScenarioError("[wall] needs x0_m (the paper's plane) or point_m and normal")
-        if self.reference.force_N < 0:
-            raise ScenarioError("reference.force_N must be >= 0 N (the wall can only push)")
-        _positive("hinf.rho", self.hinf.rho)
-        if self.hinf.gamma is not None:
-            _positive("hinf.gamma", self.hinf.gamma)
-            if self.hinf.gamma > MAX_GAMMA:
-                raise ScenarioError(
-                    f"hinf.gamma = {self.hinf.gamma!r} is above {MAX_GAMMA:g} (the synthesis "
-                    "searches gamma up to there); omit it to use gamma_factor * gamma_min"
-                )
-        if not self.hinf.gamma_factor > 1.0:
-            raise ScenarioError(
+        """Cross-field checks (choices, ranges) with the key named in the message.
+
+        Raises:
+            ScenarioError: one problem; `ScenarioProblems` (a ScenarioError) if several,
+                each named.
+        """
+        _raise_problems(self.name, self.problems())
+
+    def problems(self) -> list[str]:
+        """Every cross-field problem of the scenario (empty if it is valid)."""
+        out: list[str] = []
+        for check in self._checks():
+            try:
+                check()
+            except ScenarioError as exc:
+                out.append(str(exc))
+        return out
+
+    def _checks(self) -> list[Callable[[], None]]:
+        """The cross-field checks, each raising `ScenarioError` on its own problem."""
+        c, s, h, w, d = self.controller, self.simulation, self.hinf, self.wall, self.disturbances
+        checks: list[Callable[[], None]] = [
+            functools.partial(_choice, "controller.kind", c.kind, CONTROLLERS),
+            functools.partial(_choice, "controller.mode", c.mode, MODES),
+            functools.partial(_choice, "controller.beta_mode", c.beta_mode, ("torque", "accel")),
+            functools.partial(
+                _choice, "controller.switching", c.switching, ("sign", "boundary-layer")
+            ),
+            functools.partial(
+                _choice, "controller.contact_feedforward", c.contact_feedforward,
+                ("jacobian", "printed", "none"),
+            ),
+            functools.partial(_choice, "hinf.g1", h.g1, ("linear", "nonlinear")),
+        ]
+        for key, value in (
+            ("simulation.duration_s", s.duration_s),
+            ("simulation.control_rate_hz", s.control_rate_hz),
+            ("simulation.rtol", s.rtol),
+            ("simulation.atol", s.atol),
+            ("simulation.metrics_window_s", s.metrics_window_s),
+            ("simulation.settling_band_N", s.settling_band_N),
+            ("wall.stiffness_N_m", w.stiffness_N_m),
+            ("hinf.rho", h.rho),
+            ("controller.velocity_bandwidth_rad_s", c.velocity_bandwidth_rad_s),
+        ):
+            checks.append(functools.partial(_positive, key, value))
+        checks += [
+            functools.partial(_require, w.damping_N_s_m >= 0,
+                              "wall.damping_N_s_m must be >= 0 N s/m"),
+            functools.partial(
+                _require, w.x0_m is not None or (w.point_m is not None and w.normal is not None),
+                "[wall] needs x0_m (the paper's plane) or point_m and normal",
+            ),
+            functools.partial(_require, self.reference.force_N >= 0,
+                              "reference.force_N must be >= 0 N (the wall can only push)"),
+            self._check_gamma,
+            functools.partial(
+                _require, h.gamma_factor > 1.0,
                 f"hinf.gamma_factor must be > 1 (gamma = factor * gamma_min), got "
-                f"{self.hinf.gamma_factor}"
-            )
-        if self.hinf.epsilon < 0:
-            raise ScenarioError("hinf.epsilon must be >= 0")
-        _positive("controller.velocity_bandwidth_rad_s", c.velocity_bandwidth_rad_s)
-        if self.disturbances.w0_std_rad < 0:
-            raise ScenarioError("disturbances.w0_std_rad must be >= 0 rad")
-        if self.disturbances.w0_seed < 0:
+                f"{h.gamma_factor}",
+            ),
+            functools.partial(_require, h.epsilon >= 0, "hinf.epsilon must be >= 0"),
+            functools.partial(_require, d.w0_std_rad >= 0,
+                              "disturbances.w0_std_rad must be >= 0 rad"),
+            functools.partial(
+                _require, d.w0_seed >= 0,
+                f"disturbances.w0_seed must be an integer >= 0, got {d.w0_seed}",
+            ),
+            functools.partial(_sample_budget, "simulation.duration_s", s.duration_s,
+                              s.control_rate_hz),
+            functools.partial(
+                _require, not (self.robot.model == "urdf" and self.robot.urdf is None),
+                "robot.model = 'urdf' needs robot.urdf = 'path/to.urdf'",
+            ),
+            functools.partial(
+                _require, self.robot.model == "pegasus" or self.robot.tip_frame is not None,
+                f"robot.model = {self.robot.model!r} needs robot.tip_frame",
+            ),
+        ]
+        return checks
+
+    def _check_gamma(self) -> None:
+        gamma = self.hinf.gamma
+        if gamma is None:
+            return
+        _positive("hinf.gamma", gamma)
+        if gamma > MAX_GAMMA:
             raise ScenarioError(
-                f"disturbances.w0_seed must be an integer >= 0, got {self.disturbances.w0_seed}"
+                f"hinf.gamma = {gamma!r} is above {MAX_GAMMA:g} (the synthesis "
+                "searches gamma up to there); omit it to use gamma_factor * gamma_min"
             )
-        _sample_budget("simulation.duration_s", s.duration_s, s.control_rate_hz)
-        if self.robot.model == "urdf" and self.robot.urdf is None:
-            raise ScenarioError("robot.model = 'urdf' needs robot.urdf = 'path/to.urdf'")
-        if self.robot.model != "pegasus" and self.robot.tip_frame is None:
-            raise ScenarioError(f"robot.model = {self.robot.model!r} needs robot.tip_frame")
 
 
 def _section_types() -> dict[str, type]:
@@ -379,11 +432,20 @@ def _parse_section(cls: type, value: Any, where: str) -> Any:
         raise ScenarioError(f"{where} must be a table of keys, got {type(value).__name__}")
     hints, fields = _section_fields(cls)
     kwargs = {}
+    problems = []
     for key, raw in value.items():
         if key not in fields:
-            raise ScenarioError(f"{where}: unknown key {key!r}; valid keys: {', '.join(fields)}")
+            problems.append(
+                f"{where}: unknown key {key!r}{did_you_mean(key, fields)}; valid keys: "
+                f"{', '.join(fields)}"
+            )
+            continue
         name = fields[key]
-        kwargs[name] = _coerce(raw, hints[name], f"{where} {key}")
+        try:
+            kwargs[name] = _coerce(raw, hints[name], f"{where} {key}")
+        except ScenarioError as exc:
+            problems.append(str(exc))
+    _raise_problems(where, problems)
     return cls(**kwargs)
 
 
@@ -421,7 +483,46 @@ def _coerce(raw: Any, tp: Any, where: str) -> Any:
 
 def _choice(key: str, value: str, options: tuple[str, ...]) -> None:
     if value not in options:
-        raise ScenarioError(f"{key} = {value!r} is not valid; choose one of {', '.join(options)}")
+        raise ScenarioError(
+            f"{key} = {value!r} is not valid{did_you_mean(value, options)}; choose one of "
+            f"{', '.join(options)}"
+        )
+
+
+def _require(ok: bool, message: str) -> None:
+    if not ok:
+        raise ScenarioError(message)
+
+
+def _raise_problems(source: str, problems: list[str]) -> None:
+    """Raise the one problem as `ScenarioError`, several as `ScenarioProblems`."""
+    if len(problems) == 1:
+        raise ScenarioError(problems[0])
+    if problems:
+        raise ScenarioProblems(source, problems)
+
+
+def _resolve_paths(data: Any, base: Path) -> Any:
+    """Relative ``robot.urdf`` and ``robot.package_dirs`` of a file, made relative to it."""
+    robot = data.get("robot") if isinstance(data, dict) else None
+    if not isinstance(robot, dict):
+        return data
+
+    def resolve(x: Any) -> Any:
+        if not isinstance(x, str) or not x:
+            return x
+        p = Path(x).expanduser()
+        return str(p if p.is_absolute() else (base / p).resolve())
+
+    robot = dict(robot)
+    if "urdf" in robot:
+        robot["urdf"] = resolve(robot["urdf"])
+    dirs = robot.get("package_dirs")
+    if isinstance(dirs, list):
+        robot["package_dirs"] = [resolve(x) for x in dirs]
+    elif isinstance(dirs, str):
+        robot["package_dirs"] = resolve(dirs)
+    return dict(data) | {"robot": robot}
 
 
 MAX_CONTROL_SAMPLES = 1e9  # a run longer than this is a typo, not an experiment
@@ -443,16 +544,27 @@ def _positive(key: str, value: float) -> None:
         raise ScenarioError(f"{key} must be a finite number > 0, got {value!r}")
 
 
+def _scenario_dir() -> Path:
+    try:
+        return Path(str(resources.files("pegasus.scenarios")))
+    except ModuleNotFoundError:  # pragma: no cover - source tree on sys.path
+        return Path(__file__).resolve().parent / "scenarios"
+
+
+def bundled_scenarios() -> list[str]:
+    """Names of the scenarios that ship with the package ("paper", "panda", "ur5")."""
+    return sorted(f.stem for f in _scenario_dir().glob("*.toml"))
+
+
 def scenario_path(name: str) -> Path:
     """Path of a bundled scenario by name: "paper", "ur5" or "panda"."""
-    try:
-        base = Path(str(resources.files("pegasus.scenarios")))
-    except ModuleNotFoundError:  # pragma: no cover - source tree on sys.path
-        base = Path(__file__).resolve().parent / "scenarios"
-    p = base / f"{name}.toml"
+    p = _scenario_dir() / f"{name}.toml"
     if not p.is_file():
-        known = sorted(f.stem for f in base.glob("*.toml"))
-        raise ScenarioError(f"no bundled scenario {name!r}; bundled: {', '.join(known)}")
+        known = bundled_scenarios()
+        raise ScenarioError(
+            f"no bundled scenario {name!r}{did_you_mean(name, known)}; bundled: "
+            f"{', '.join(known)} (or give the path of a .toml file)"
+        )
     return p
 
 
@@ -521,8 +633,8 @@ def build(
     from pegasus.observer.hinf_observer import HinfObserver
 
     kind = controller or scenario.controller.kind
-    _choice("controller", kind, CONTROLLERS)
-    _choice("mode", mode or scenario.controller.mode, MODES)
+    _choice("--controller", kind, CONTROLLERS)
+    _choice("--mode", mode or scenario.controller.mode, MODES)
     md = cast(Literal["full", "output"], mode or scenario.controller.mode)
     rs = scenario.robot
     if rs.model == "pegasus":
@@ -541,13 +653,10 @@ def build(
             rs.model, str(rs.tip_frame), locked_joints=rs.locked_joints
         )
     n = robot.n
+    lists = resolve_per_joint(scenario, n, neutral_deg=np.degrees(robot.neutral()).tolist())
 
     def per_joint(key: str, values: tuple[float, ...]) -> tuple[float, ...]:
-        if len(values) == 1:
-            return values * n
-        if len(values) != n:
-            raise ScenarioError(f"{key} has {len(values)} entries; the robot has {n} joints")
-        return values
+        return lists[key]  # checked (every problem at once) by resolve_per_joint
 
     ws = scenario.wall
     if ws.point_m is not None and ws.normal is not None:
@@ -737,6 +846,7 @@ def run_scenario(
         friction_disturbance=setup.friction_disturbance,
         sensor_noise=setup.sensor_noise,
         options=options or IntegratorOptions(rtol=sim.rtol, atol=sim.atol),
+        allow_initial_penetration=scenario.reference.allow_initial_contact,
     )
     result.info.setdefault("wall_time_s", time.perf_counter() - t0)
     result.metadata.update(

@@ -49,7 +49,8 @@ from pegasus.control.base import Controller, Measurement, ZeroTorque
 from pegasus.dynamics.contact import Wall
 from pegasus.dynamics.friction import DahlFriction
 from pegasus.dynamics.model import RobotModel, as_vector
-from pegasus.errors import ParameterError, ShapeError, SimulationDiverged
+from pegasus.errors import InitialPenetration, ParameterError, ShapeError, SimulationDiverged
+from pegasus.integration import compile_clock
 from pegasus.integration.controller_params import _ControllerKernel
 from pegasus.integration.dopri import (
     _dp_step,
@@ -273,6 +274,7 @@ def simulate(
     sensor_noise: Signal | None = None,
     options: IntegratorOptions | None = None,
     t0: float = 0.0,
+    allow_initial_penetration: bool = False,
 ) -> SimulationResult:
     """Simulate the arm against the wall under a sampled controller.
 
@@ -292,11 +294,17 @@ def simulate(
         sensor_noise: w0(t) [rad], added to the measured q at the samples, shape (n,).
         options: integrator tolerances and budgets.
         t0: initial time [s].
+        allow_initial_penetration: start even if the tip is inside the wall at q0 (the
+            metrics then count the initial contact as the first contact, at t0).
 
     Returns:
         The `SimulationResult`, with a row at every control sample and contact event.
+        ``info["wall_time_s"]`` excludes numba's compile time, which is
+        ``info["compile_time_s"]`` (0 once the kernels are cached).
 
     Raises:
+        InitialPenetration: the tip starts inside the wall (``depth`` [m]) and
+            ``allow_initial_penetration`` is False.
         SimulationDiverged: the state became non-finite or too fast, a step budget ran out,
             or the controller returned a non-finite torque; ``.result`` keeps the trajectory
             up to that point.
@@ -324,24 +332,42 @@ def simulate(
     if controller is None:
         controller = ZeroTorque(n)
     ctrl = controller if isinstance(controller, Controller) else _CallableController(controller, n)
+    if wall is not None and not allow_initial_penetration:
+        _refuse_initial_penetration(robot, wall, q0)
 
     method = opts.method
     plant_args = (robot, wall, friction, torque_disturbance, friction_disturbance)
     plant = (_Plant if method == "reference" else _FastPlant)(*plant_args)
     P: tuple[Any, ...] | None = None
-    if method in ("auto", "compiled"):
-        P = (_kernel_params(plant, generated=opts.generated_dynamics)
-             if (method == "compiled" or numba_available()) else None)
-        if P is None and method == "compiled":
-            raise ParameterError(
-                "method='compiled' needs numba (pip install numba), a chain of revolute or "
-                "prismatic joints and Sinusoid (or no) disturbances; use method='fast'"
-            )
-        method = "compiled" if P is not None else "fast"
-    y0 = np.concatenate([q0, v0, z0a])
-    run = _Run(plant, ctrl, opts, method, P, y0, t0, float(duration), float(control_rate),
-               sensor_noise)
-    return run.execute()
+    use_numba = method in ("auto", "compiled") and (method == "compiled" or numba_available())
+    with compile_clock.measure() as clock:
+        if method in ("auto", "compiled"):
+            P = _kernel_params(plant, generated=opts.generated_dynamics) if use_numba else None
+            if P is None and method == "compiled":
+                raise ParameterError(
+                    "method='compiled' needs numba (pip install numba), a chain of revolute or "
+                    "prismatic joints and Sinusoid (or no) disturbances; use method='fast'"
+                )
+            method = "compiled" if P is not None else "fast"
+        y0 = np.concatenate([q0, v0, z0a])
+        run = _Run(plant, ctrl, opts, method, P, y0, t0, float(duration), float(control_rate),
+                   sensor_noise)
+        run.clock, run.compile_before = clock, clock.seconds
+        return run.execute()
+
+
+def _refuse_initial_penetration(robot: RobotModel, wall: Wall, q0: FloatArray) -> None:
+    """Raise `InitialPenetration` if the tip starts inside the wall (gap < 0)."""
+    tip = robot.tip_position(q0)
+    g = float(wall.gap(tip))
+    if g < 0.0:
+        raise InitialPenetration(
+            f"the tip starts {-g * 1e3:.3f} mm inside the wall (tip at "
+            f"{np.round(tip, 4).tolist()} m, gap {g:.6g} m): the wall would push "
+            f"{wall.stiffness * -g:.4g} N from t = 0. Start from a posture outside the wall "
+            "(e.g. q0 farther from it), move the wall, or pass allow_initial_penetration=True",
+            depth=-g,
+        )
 
 
 class _Run:
@@ -399,8 +425,13 @@ class _Run:
         }
         g = plant.gap(y0[:n])
         self.in_contact = g < 0.0
+        if plant.wall is not None:
+            self.info["initial_contact"] = bool(self.in_contact)
         if self.in_contact:
+            self.info["initial_penetration_m"] = -float(g)
             logger.warning("initial posture penetrates the wall by %.3g m", -g)
+        self.clock: compile_clock.CompileTime | None = None
+        self.compile_before = 0.0  # compile time [s] spent before wall_start (setup)
         self.max_gap_since_release = -math.inf
         self.last_release: int | None = None
         self.wall_start = time.perf_counter()
@@ -443,8 +474,6 @@ class _Run:
         if self.ck is not None:
             self.ck.store()
         self._finish_info()
-        if self.in_contact and self.events == [] and self.plant.wall is not None:
-            self.info["initial_contact"] = True
         return self._result("ok")
 
     def _control_sample(self, k: int) -> float | None:
@@ -752,7 +781,7 @@ class _Run:
                 "wall stiffness or raise max_rhs_evaluations"
             )
         if (opts.max_wall_time is not None
-                and time.perf_counter() - self.wall_start > opts.max_wall_time):
+                and self._elapsed() > opts.max_wall_time):
             raise self._diverged(
                 f"wall-clock budget of {opts.max_wall_time:g} s exhausted at t = {t_now:.6g} s; "
                 "raise max_wall_time or simplify the problem"
@@ -773,6 +802,11 @@ class _Run:
         self._close_release()
         return SimulationDiverged(msg, self._result("diverged"))
 
+    def _elapsed(self) -> float:
+        """Wall-clock seconds of the run so far, numba's compile time left out."""
+        compiling = 0.0 if self.clock is None else self.clock.seconds - self.compile_before
+        return max(time.perf_counter() - self.wall_start - compiling, 0.0)
+
     def _finish_info(self) -> None:
         """Final run statistics (the compiled path counts its steps in ctr)."""
         info, ctr = self.info, self.ctr
@@ -780,7 +814,8 @@ class _Run:
             info["steps"] = int(ctr[0])
             info["rejected_steps"] = int(ctr[1])
             info["velocity_reversals"] = int(ctr[2])
-        info["wall_time_s"] = time.perf_counter() - self.wall_start
+        info["compile_time_s"] = 0.0 if self.clock is None else self.clock.seconds
+        info["wall_time_s"] = self._elapsed()
         info["rhs_evaluations"] = self.plant.evaluations + int(ctr[3])
 
     def _result(self, status: str) -> SimulationResult:

@@ -1,0 +1,96 @@
+"""Time spent compiling numba kernels, kept out of a run's wall time and real-time factor.
+
+The first compiled run after an install has numba compile the kernels (about 20 s on a
+2-core machine, `benchmarks/bench_startup.py --cold`); later runs load them from numba's
+disk cache (well under a second). `measure` counts, while a run executes, the time numba
+holds its compiler lock (compiling, or loading compiled code from the cache), so the
+simulator can report that time separately (``info["compile_time_s"]``) and subtract it from
+``info["wall_time_s"]``. When numba really compiles (a cache miss, numba's
+``numba:compile`` event), the first time in a process it says so once on stderr:
+``pegasus: compiling kernels once (about 20 s) ...``.
+
+Without numba imported, `measure` measures nothing (0 s).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+#: Measured cold start of the paper run on 2 cores: 18.4 s (README, Performance); the
+#: message rounds it up, since a generated chain for a new robot adds 0.7-4.3 s.
+COLD_COMPILE_ESTIMATE_S = 20
+
+_announced = threading.Event()
+
+
+class CompileTime:
+    """Seconds spent in numba's compiler lock while `measure` was active (this thread)."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self._depth = 0
+        self._t0 = 0.0
+        self._thread = threading.get_ident()
+
+    def _start(self) -> None:
+        if threading.get_ident() != self._thread:
+            return
+        if self._depth == 0:
+            self._t0 = time.perf_counter()
+        self._depth += 1
+
+    def _end(self) -> None:
+        if threading.get_ident() != self._thread or self._depth == 0:
+            return
+        self._depth -= 1
+        if self._depth == 0:
+            self.seconds += time.perf_counter() - self._t0
+
+
+def announce(stream: Any = None) -> None:
+    """Print, once per process, that the kernels are being compiled (stderr by default)."""
+    if _announced.is_set():
+        return
+    _announced.set()
+    out = sys.stderr if stream is None else stream
+    if out is None:
+        return
+    print(
+        f"pegasus: compiling kernels once (about {COLD_COMPILE_ESTIMATE_S} s); later runs "
+        "load them from the cache",
+        file=out,
+        flush=True,
+    )
+
+
+@contextlib.contextmanager
+def measure() -> Iterator[CompileTime]:
+    """Count compile (and compiled-code load) time of numba inside the block."""
+    clock = CompileTime()
+    ev = sys.modules.get("numba.core.event")
+    if ev is None:
+        yield clock
+        return
+
+    class _Lock(ev.Listener):  # type: ignore[misc, name-defined]
+        def on_start(self, event: Any) -> None:
+            clock._start()
+
+        def on_end(self, event: Any) -> None:
+            clock._end()
+
+    class _Compile(ev.Listener):  # type: ignore[misc, name-defined]
+        def on_start(self, event: Any) -> None:
+            announce()
+
+        def on_end(self, event: Any) -> None:
+            pass
+
+    with ev.install_listener("numba:compiler_lock", _Lock()), \
+            ev.install_listener("numba:compile", _Compile()):
+        yield clock
