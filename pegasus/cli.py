@@ -73,11 +73,7 @@ def _cmd_model(args: argparse.Namespace) -> int:
     )
     print(f"tip frame    {summary['tip_frame']}")
     print(f"gravity      {summary['gravity_m_s2']} m/s^2")
-    print("joints       name            type                         lower [rad]  upper [rad]")
-    for j in summary["joints"]:
-        print(
-            f"             {j['name']:<15} {j['type']:<28} {j['lower']:>10.4f}  {j['upper']:>10.4f}"
-        )
+    print(_joint_table(summary["joints"]))
     print(
         "link masses  "
         + ", ".join(f"{k}: {v:.4g} kg" for k, v in summary["link_masses_kg"].items())
@@ -87,6 +83,56 @@ def _cmd_model(args: argparse.Namespace) -> int:
     with np.printoptions(precision=6, suppress=True):
         print(np.array(summary["mass_matrix"]))
     return 0
+
+
+def _joint_table(joints: list[dict[str, Any]]) -> str:
+    """The joints as aligned columns, as wide as the longest name and type."""
+    wn = max([len("name")] + [len(j["name"]) for j in joints])
+    wt = max([len("type")] + [len(j["type"]) for j in joints])
+    pad = " " * len("joints       ")
+    head = f"{'name':<{wn}}  {'type':<{wt}}  {'lower [rad]':>11}  {'upper [rad]':>11}"
+    lines = [f"joints       {head}"]
+    for j in joints:
+        lines.append(
+            f"{pad}{j['name']:<{wn}}  {j['type']:<{wt}}  {j['lower']:>11.4f}  {j['upper']:>11.4f}"
+        )
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- scenarios
+def _scenario(args: argparse.Namespace) -> Any:
+    """The scenario named on the command line, with its ``--set`` overrides applied."""
+    from pegasus.scenario import load_scenario
+    from pegasus.scenario_tools import parse_overrides
+
+    scenario = load_scenario(args.scenario)
+    sets = getattr(args, "set", None) or []
+    if sets:
+        scenario = scenario.replace(**parse_overrides(sets))
+    return scenario
+
+
+def _choices(flag: str, text: str, valid: Sequence[str]) -> list[str]:
+    """A comma-separated list of ``valid`` names, or `ScenarioError` naming every bad one."""
+    from pegasus.errors import ScenarioError
+    from pegasus.scenario_tools import did_you_mean
+
+    items = [x.strip() for x in text.split(",") if x.strip()]
+    bad = [f"{x!r}{did_you_mean(x, valid)}" for x in items if x not in valid]
+    if bad or not items:
+        what = f"unknown {', '.join(bad)}" if bad else "an empty list"
+        raise ScenarioError(f"{flag}: {what}; choose from {', '.join(valid)}")
+    return items
+
+
+def _add_set(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a scenario field (file names and units), e.g. --set "
+        "controller.mu=[7,9,9] --set simulation.duration_s=2; repeatable",
+    )
 
 
 # ----------------------------------------------------------------------------- simulate
@@ -118,9 +164,9 @@ JSON_KEYS = (
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from pegasus.scenario import load_scenario, run_scenario
+    from pegasus.scenario import run_scenario
 
-    scenario = load_scenario(args.scenario)
+    scenario = _scenario(args)
     try:
         run = run_scenario(
             scenario, controller=args.controller, mode=args.mode, duration=args.duration
@@ -274,17 +320,17 @@ def _metric_settings(scenario_toml: Any) -> tuple[float, float]:
 # ----------------------------------------------------------------------------- compare
 def _cmd_compare(args: argparse.Namespace) -> int:
     from pegasus.errors import PegasusError as _Err
-    from pegasus.scenario import load_scenario, run_scenario
+    from pegasus.scenario import CONTROLLERS, MODES, run_scenario
 
-    scenario = load_scenario(args.scenario)
+    kinds = _choices("--controllers", args.controllers, CONTROLLERS)
+    modes = _choices("--modes", args.modes, MODES)
+    scenario = _scenario(args)
     rows = []
     results = {}
-    for kind in args.controllers.split(","):
-        for mode in args.modes.split(","):
+    for kind in kinds:
+        for mode in modes:
             try:
-                run = run_scenario(
-                    scenario, controller=kind.strip(), mode=mode.strip(), duration=args.duration
-                )
+                run = run_scenario(scenario, controller=kind, mode=mode, duration=args.duration)
                 m = run.metrics
                 rows.append({k: m.get(k) for k in JSON_KEYS})
                 results[f"{kind.strip()} ({mode.strip()})"] = run.result
@@ -299,8 +345,16 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
         first = next(iter(results.values()))
         plot_result(first, args.plot, comparison=results)
+    failed = [r for r in rows if r.get("status") == "failed"]
+    status = EXIT_BAD_INPUT if failed else 0
+    if failed:
+        print(
+            f"pegasus: error: {len(failed)} of {len(rows)} runs failed: "
+            + "; ".join(f"{r['controller']} ({r['mode']}): {r['error']}" for r in failed),
+            file=sys.stderr,
+        )
     if args.json == "-":
-        return 0
+        return status
     print(
         f"scenario {scenario.name}: final force over the last second, joint errors "
         "max |q - q_d| over the last second"
@@ -320,16 +374,16 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             f"| {r['controller']} | {r['mode']} | {r['final_force_N']:.3f} | {err} | "
             f"{r['rebounds']} | {r['contacts']} | {r['peak_force_N']:.2f} | {st} |"
         )
-    return 0
+    return status
 
 
 # ----------------------------------------------------------------------------- synth
 def _cmd_synth(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from pegasus.scenario import build, load_scenario
+    from pegasus.scenario import build
 
-    scenario = load_scenario(args.scenario)
+    scenario = _scenario(args)
     setup = build(scenario, controller="smc-hinf")
     syn = setup.synthesis
     gains = setup.controller.gains
@@ -379,17 +433,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.set_defaults(func=_cmd_model)
 
-    p = sub.add_parser("simulate", help="run a scenario (default: the paper's experiment)")
-    p.add_argument(
-        "scenario",
-        nargs="?",
-        metavar="SCENARIO.toml",
-        help="scenario file (default: the bundled paper scenario)",
+    from pegasus.scenario import CONTROLLERS, MODES, bundled_scenarios
+
+    names = ", ".join(bundled_scenarios())
+    scenario_help = (
+        f"a scenario file, or a bundled scenario: {names} (default: paper, the paper's "
+        "experiment)"
     )
-    p.add_argument("--controller", choices=["smc-hinf", "smc", "computed-torque", "pd"])
+    p = sub.add_parser("simulate", help="run a scenario (default: the paper's experiment)")
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml|NAME", help=scenario_help)
+    p.add_argument(
+        "--controller",
+        choices=CONTROLLERS,
+        help=f"the control law: {', '.join(CONTROLLERS)} (default: the scenario's)",
+    )
     p.add_argument(
         "--mode",
-        choices=["output", "full"],
+        choices=MODES,
         help="output: only q measured (the rig); full: true velocity and friction",
     )
     p.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
@@ -399,6 +459,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--save", metavar="PATH", help="write the result to a .npz file (see `pegasus replay`)"
     )
+    _add_set(p)
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("replay", help="re-render a saved result (.npz) without re-simulating")
@@ -409,21 +470,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_replay)
 
     p = sub.add_parser("compare", help="run every controller and mode on a scenario: table")
-    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml")
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml|NAME", help=scenario_help)
     p.add_argument(
         "--controllers",
-        default="smc-hinf,smc,computed-torque,pd",
-        help="comma-separated controllers",
+        default=",".join(CONTROLLERS),
+        help=f"comma-separated controllers among {', '.join(CONTROLLERS)} (default: all)",
     )
-    p.add_argument("--modes", default="output,full", help="comma-separated modes")
+    p.add_argument(
+        "--modes", default=",".join(MODES), help=f"comma-separated modes among {', '.join(MODES)}"
+    )
     p.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
     p.add_argument("--json", metavar="PATH|-", help="write the rows as JSON (- = stdout)")
     p.add_argument("--plot", metavar="PNG", help="write the comparison figure to a PNG file")
+    _add_set(p)
     p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser("synth", help="H-infinity synthesis of a scenario (gamma_min, checks)")
-    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml")
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml|NAME", help=scenario_help)
     p.add_argument("--json", metavar="PATH|-", help="write the design as JSON (- = stdout)")
+    _add_set(p)
     p.set_defaults(func=_cmd_synth)
     from pegasus.study.cli import add_commands as _add_study_commands
 

@@ -235,9 +235,8 @@ class Scenario:
                     problems += exc.problems
                 except ScenarioError as exc:
                     problems.append(str(exc))
-        if not problems:
-            scenario = cls(**kwargs)
-            problems = scenario.problems()
+        scenario = cls(**kwargs)  # a section that failed to parse keeps its (valid) defaults
+        problems += scenario.problems()
         _raise_problems(source, problems)
         return scenario
 
@@ -277,21 +276,32 @@ class Scenario:
         validated as if read from a file.
         """
         data = self.to_dict()
+        sections = [k for k, v in data.items() if isinstance(v, dict)]
+        problems: list[str] = []
         for path, value in changes.items():
             parts = path.split(".")
             if len(parts) == 1 and parts[0] in ("name", "description"):
                 data[parts[0]] = value
                 continue
             if len(parts) != 2:
-                raise ScenarioError(f"scenario field {path!r} must be 'section.key'")
+                problems.append(f"scenario field {path!r} must be 'section.key'")
+                continue
             sec, key = parts
-            if sec not in data or not isinstance(data[sec], dict):
-                raise ScenarioError(
-                    f"unknown scenario section {sec!r} in {path!r}; valid: "
-                    f"{', '.join(k for k, v in data.items() if isinstance(v, dict))}"
+            if sec not in sections:
+                problems.append(
+                    f"unknown scenario section {sec!r} in {path!r}{did_you_mean(sec, sections)}; "
+                    f"valid: {', '.join(sections)}"
                 )
+                continue
             data[sec][key] = list(value) if isinstance(value, tuple) else value
-        return Scenario.from_dict(data)
+        try:
+            scenario = Scenario.from_dict(data, source=self.name)
+        except ScenarioProblems as exc:
+            problems += exc.problems
+        except ScenarioError as exc:
+            problems.append(str(exc))
+        _raise_problems(self.name, problems)
+        return scenario
 
     # -------------------------------------------------------------------------- checks
     def validate(self) -> None:

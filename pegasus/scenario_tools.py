@@ -52,11 +52,11 @@ PER_JOINT_KEYS: tuple[tuple[str, str, str], ...] = (
 
 
 def did_you_mean(name: str, valid: Iterable[str]) -> str:
-    """``"; did you mean 'x'?"`` for the closest of ``valid`` to ``name``, or ``""``."""
+    """``" (did you mean 'x'?)"`` for the closest of ``valid`` to ``name``, or ``""``."""
     close = difflib.get_close_matches(str(name), list(valid), n=2, cutoff=0.6)
     if not close:
         return ""
-    return "; did you mean " + " or ".join(repr(c) for c in close) + "?"
+    return " (did you mean " + " or ".join(repr(c) for c in close) + "?)"
 
 
 def parse_overrides(items: Sequence[str]) -> dict[str, Any]:

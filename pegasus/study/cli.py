@@ -39,6 +39,13 @@ def add_commands(subparsers: Any) -> None:
     )
     p.add_argument("--overwrite", action="store_true", help="replace an existing table")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a field of the base scenario, e.g. --set wall.stiffness_N_m=3e4; "
+        "repeatable",
+    )
     p.set_defaults(func=cmd_sweep)
 
     p = subparsers.add_parser(
@@ -65,6 +72,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     check_workers(args.workers)
     spec = load_sweep_spec(args.spec)
+    if args.set:
+        import dataclasses
+
+        from pegasus.scenario_tools import parse_overrides
+
+        spec = dataclasses.replace(spec, base=spec.base.replace(**parse_overrides(args.set)))
+        spec.validate_points()
     res = run_sweep(
         spec,
         args.out,
