@@ -18,6 +18,10 @@ class ModelError(PegasusError, ValueError):
     """A robot description (URDF or example-robot-data name) cannot be used."""
 
 
+class ModelWarning(UserWarning):
+    """A robot description loads, but something in it is suspect (see the message)."""
+
+
 class ModelFileNotFound(ModelError, FileNotFoundError):
     """A URDF path does not exist."""
 
@@ -59,7 +63,8 @@ class AmbiguousFrame(FrameNotFound):
         LookupError.__init__(
             self,
             f"frame {name!r} is ambiguous: the model has {len(self.matches)} frames of that "
-            f"name ({', '.join(self.matches)}); rename them in the URDF or pass a unique tip_frame",
+            f"name at different places ({', '.join(self.matches)}); pass one of those (name@type) "
+            "as tip_frame, or rename the frames in the URDF",
         )
         self.name = name
         self.available = list(available)

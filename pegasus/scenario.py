@@ -66,6 +66,8 @@ class RobotSpec:
     tip_frame: str | None = None
     package_dirs: tuple[str, ...] = ()
     locked_joints: tuple[str, ...] = ()
+    lock_grippers: bool = True
+    fixed_base: bool = False
 
 
 @dataclass(frozen=True)
@@ -657,10 +659,13 @@ def build(
             str(rs.tip_frame),
             package_dirs=rs.package_dirs,
             locked_joints=rs.locked_joints,
+            lock_grippers=rs.lock_grippers,
+            fixed_base=rs.fixed_base,
         )
     else:
         robot = RobotModel.from_example_robot_data(
-            rs.model, str(rs.tip_frame), locked_joints=rs.locked_joints
+            rs.model, str(rs.tip_frame), locked_joints=rs.locked_joints,
+            lock_grippers=rs.lock_grippers, fixed_base=rs.fixed_base,
         )
     n = robot.n
     lists = resolve_per_joint(scenario, n, neutral_deg=np.degrees(robot.neutral()).tolist())

@@ -51,10 +51,13 @@ def test_inertial_parameters():
     assert l1.mass == TABLE1.m1 and l2.mass == TABLE1.m2
     np.testing.assert_allclose(l1.origin[:3, 3], [TABLE1.lc1, 0, 0], atol=0)
     np.testing.assert_allclose(l2.origin[:3, 3], [TABLE1.lc2, 0, 0], atol=0)
-    np.testing.assert_allclose(np.diag(l1.inertia), [0, TABLE1.I2, TABLE1.I2], atol=0)
-    np.testing.assert_allclose(np.diag(l2.inertia), [0, TABLE1.I3, TABLE1.I3], atol=0)
+    # axial moment 1e-12 kg m^2 instead of the slender rod's 0 (every moment > 0, see the URDF)
+    np.testing.assert_allclose(np.diag(l1.inertia), [1e-12, TABLE1.I2, TABLE1.I2], atol=0)
+    np.testing.assert_allclose(np.diag(l2.inertia), [1e-12, TABLE1.I3, TABLE1.I3], atol=0)
     waist = u.link_map["waist_link"].inertial
     assert waist.inertia[2, 2] == TABLE1.I1
+    # only izz enters the waist's dynamics; ixx = iyy = izz make the tensor a real body's
+    np.testing.assert_array_equal(np.diag(waist.inertia), [TABLE1.I1] * 3)
 
 
 def test_visual_geometry_present():

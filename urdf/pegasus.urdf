@@ -22,8 +22,13 @@
 
   Inertias (notes E8): I1 = 0.000243 kg m^2 is the waist's inertia about z; I2 = 0.000068 and
   I3 = 0.000015 kg m^2 are the central inertias of links 1 and 2 about the two axes normal to
-  the link (y and z of the link frame); axial inertia 0 (slender rods). The payload (wrist, load
-  cell, spring) is taken as included in m2 and lc2.
+  the link (y and z of the link frame); axial inertia 1e-12 kg m^2 (slender rods: Table 1 has
+  none; 1e-12 instead of 0 keeps every principal moment positive, as MuJoCo and Drake require,
+  and changes M(q) by at most 1e-12 kg m^2, 1e-10 of its smallest diagonal entry). The payload
+  (wrist, load cell, spring) is taken as included in m2 and lc2.
+
+  Every inertia tensor here is physically valid (positive moments that satisfy the triangle
+  inequality), so other engines load the file too (tests/test_urdf_check.py loads it in MuJoCo).
 
   spring_tip: a fixed frame at the free end of the spring, l2 = 0.297 m along link 2 (l2 includes
   tool and spring). It is the contact point with the wall.
@@ -57,12 +62,15 @@
   </joint>
 
   <link name="waist_link">
-    <!-- Table 1: I1 about the waist axis z. Centre of mass on the axis: its mass has no effect
-         on the dynamics of a fixed-base arm (it never moves), so it is set to 0. -->
+    <!-- Table 1: I1 about the waist axis z. The waist only turns about z, so only izz enters
+         the dynamics: ixx = iyy = izz make the tensor physically valid (the triangle
+         inequality ixx + iyy >= izz holds) without changing them. The centre of mass is on the
+         axis, so the mass never moves and has no effect either: 0.1 kg (illustrative; a
+         moving body needs a positive mass in MuJoCo). -->
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.0"/>
-      <inertia ixx="0.0" ixy="0" ixz="0" iyy="0.0" iyz="0" izz="0.000243"/>
+      <mass value="0.1"/>
+      <inertia ixx="0.000243" ixy="0" ixz="0" iyy="0.000243" iyz="0" izz="0.000243"/>
     </inertial>
     <visual>
       <origin xyz="0 0 -0.01" rpy="1.5708 0 0"/>
@@ -84,7 +92,7 @@
     <inertial>
       <origin xyz="0.1485 0 0" rpy="0 0 0"/>
       <mass value="0.38"/>
-      <inertia ixx="0.0" ixy="0" ixz="0" iyy="0.000068" iyz="0" izz="0.000068"/>
+      <inertia ixx="1e-12" ixy="0" ixz="0" iyy="0.000068" iyz="0" izz="0.000068"/>
     </inertial>
     <visual>
       <origin xyz="0.1485 0 0" rpy="0 1.5708 0"/>
@@ -106,7 +114,7 @@
     <inertial>
       <origin xyz="0.1485 0 0" rpy="0 0 0"/>
       <mass value="0.34"/>
-      <inertia ixx="0.0" ixy="0" ixz="0" iyy="0.000015" iyz="0" izz="0.000015"/>
+      <inertia ixx="1e-12" ixy="0" ixz="0" iyy="0.000015" iyz="0" izz="0.000015"/>
     </inertial>
     <visual>
       <origin xyz="0.13 0 0" rpy="0 1.5708 0"/>

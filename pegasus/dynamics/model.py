@@ -22,6 +22,7 @@ import logging
 import math
 import os
 import sys
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,7 +33,8 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from pegasus.dynamics.coordinates import CoordinateMap
-from pegasus.errors import FrameNotFound, ModelError, ModelFileNotFound, ShapeError
+from pegasus.dynamics.joint_locking import floating_joints, joints_to_lock, resolve_frame
+from pegasus.errors import FloatingBase, ModelError, ModelFileNotFound, ModelWarning, ShapeError
 
 FloatArray = NDArray[np.float64]
 
@@ -115,6 +117,13 @@ class RobotModel:
         urdf_path: str | None = None,
         package_dirs: Sequence[str] = (),
     ) -> None:
+        floating = floating_joints(model)
+        if floating:
+            raise FloatingBase(
+                f"model {model.name!r} has a floating base (joint {floating[0]!r}): pegasus "
+                "simulates fixed-base arms; load it with fixed_base=True to bolt the base at "
+                "the origin"
+            )
         if model.nq != model.nv:
             kinds = sorted({j.shortname() for j in model.joints[1:]})
             raise ModelError(
@@ -162,17 +171,30 @@ class RobotModel:
         locked_joints: Sequence[str] = (),
         gravity: float = STANDARD_GRAVITY,
         name: str | None = None,
+        lock_grippers: bool = True,
+        fixed_base: bool = False,
     ) -> RobotModel:
         """Load a fixed-base URDF.
 
         Args:
             path: the URDF file.
-            tip_frame: the frame (link or joint name) that strikes the wall.
+            tip_frame: the frame (link or joint name) that strikes the wall; ``"name@body"``
+                (or ``@joint``, ``@fixed``, ``@op``) picks one of several frames of that name.
             coordinates: optional map q_urdf = T q to the model's coordinates.
             package_dirs: folders where ``package://`` mesh paths are resolved.
             locked_joints: joints fixed at their neutral value and removed from the model.
             gravity: magnitude along -z [m/s^2].
             name: label; the URDF's robot name by default.
+            lock_grippers: lock the joints that do not move the tip frame or are named like a
+                gripper's (warns with the list); False controls them too.
+            fixed_base: lock a floating root joint (bolt the base at the origin).
+
+        The URDF is checked (`pegasus.dynamics.urdf_check`): each finding is a `ModelWarning`,
+        except mimic joints, which are an error unless locked.
+
+        Raises:
+            ModelError: the file cannot be used (`FloatingBase`, mimic joints, ...).
+            FrameNotFound: no such tip frame (`AmbiguousFrame`: several).
         """
         p = Path(path)
         if not p.is_file():
@@ -184,7 +206,10 @@ class RobotModel:
         except (OSError, UnicodeDecodeError) as exc:
             raise ModelError(f"cannot read URDF {str(p)!r}: {exc}") from None
         model = _parse_urdf(text, str(p))
-        model = _lock(model, locked_joints)
+        locked = joints_to_lock(model, tip_frame, locked_joints, lock_grippers=lock_grippers,
+                                fixed_base=fixed_base, robot=name or model.name)
+        _warn_findings(text, p, package_dirs, locked)
+        model = _lock(model, locked)
         return cls(
             model,
             tip_frame,
@@ -203,8 +228,15 @@ class RobotModel:
         *,
         locked_joints: Sequence[str] = (),
         gravity: float = STANDARD_GRAVITY,
+        lock_grippers: bool = True,
+        fixed_base: bool = False,
     ) -> RobotModel:
-        """Load a robot of example-robot-data by name ("ur5", "panda", ...)."""
+        """Load a robot of example-robot-data by name ("ur5", "panda", ...).
+
+        ``tip_frame``, ``locked_joints``, ``lock_grippers`` and ``fixed_base`` as in
+        `from_urdf`: gripper joints are locked by default (with a `ModelWarning`), and a
+        floating-base robot (solo12, talos, ...) needs ``fixed_base=True``.
+        """
         try:
             import example_robot_data as erd
         except ImportError:  # pragma: no cover - a runtime dependency
@@ -223,8 +255,10 @@ class RobotModel:
         model = wrapper.model
         visual = wrapper.visual_model
         collision = wrapper.collision_model
-        if locked_joints:
-            model, visual, collision = _lock_with_geometry(model, locked_joints, visual, collision)
+        locked = joints_to_lock(model, tip_frame, locked_joints, lock_grippers=lock_grippers,
+                                fixed_base=fixed_base, robot=name)
+        if locked:
+            model, visual, collision = _lock_with_geometry(model, locked, visual, collision)
         return cls(
             model,
             tip_frame,
@@ -448,9 +482,7 @@ class RobotModel:
 
     # ----------------------------------------------------------------- internals
     def _frame_id(self, name: str) -> int:
-        if not isinstance(name, str) or not self.model.existFrame(name):
-            raise FrameNotFound(str(name), self.frame_names)
-        return int(self.model.getFrameId(name))
+        return resolve_frame(self.model, name)
 
     def _check_inertias(self) -> None:
         for j in range(1, self.model.njoints):
@@ -673,6 +705,24 @@ def _check_urdf_tree(root: Any, source: str) -> None:
         for el in inertial.findall("inertia"):
             for attr in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
                 _floats(el, attr, 1, f"URDF {source!r}, <inertia>")
+
+
+def _warn_findings(text: str, path: Path, package_dirs: Sequence[str], locked: list[str]) -> None:
+    """`urdf_check` findings as `ModelWarning`; unlocked mimic joints as a `ModelError`."""
+    from pegasus.dynamics.urdf_check import check_urdf_text, mimic_joints
+
+    mimic = {j: f for j, f in mimic_joints(text).items() if j not in locked}
+    if mimic:
+        j, f = next(iter(mimic.items()))
+        raise ModelError(
+            f"URDF {str(path)!r}: joint {j!r} mimics {f!r} (mimic joints: "
+            f"{', '.join(mimic)}); pegasus has no coupled joints: lock them with "
+            f"locked_joints={sorted(mimic)!r}, or make them fixed in the URDF"
+        )
+    for finding in check_urdf_text(text, source=str(path), base_dir=path.parent,
+                                   package_dirs=package_dirs):
+        if finding.kind != "mimic":
+            warnings.warn(f"URDF {str(path)!r}: {finding}", ModelWarning, stacklevel=3)
 
 
 def _lock(model: Any, locked_joints: Sequence[str]) -> Any:
