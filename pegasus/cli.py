@@ -99,6 +99,45 @@ def _joint_table(joints: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+# ----------------------------------------------------------------------------- check
+def _cmd_check(args: argparse.Namespace) -> int:
+    """``pegasus check URDF``: every finding; exit 1 if there is any, 0 if none."""
+    import warnings
+    from pathlib import Path
+
+    from pegasus.dynamics import RobotModel
+    from pegasus.dynamics.urdf_check import check_urdf_text, yourdfpy_findings
+    from pegasus.errors import ModelFileNotFound, ModelWarning
+
+    path = Path(args.urdf)
+    if not path.is_file():
+        raise ModelFileNotFound(f"URDF file {str(path)!r} does not exist; pass a .urdf file")
+    text = path.read_text(errors="replace")
+    dirs = args.package_dir or []
+    findings = [str(f) for f in check_urdf_text(text, source=str(path), base_dir=path.parent,
+                                                package_dirs=dirs)]
+    extra = yourdfpy_findings(path)
+    if extra is None:
+        note = "yourdfpy not installed (pip install 'pegasus[check]' adds its validation)"
+    else:
+        note = "yourdfpy validation run"
+        findings += [str(f) for f in extra]
+    loaded = "not loaded (no --tip-frame)"
+    if args.tip_frame is not None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ModelWarning)  # the findings above, once
+            try:
+                robot = RobotModel.from_urdf(path, args.tip_frame, package_dirs=dirs)
+                loaded = f"loads in pegasus: {robot.n} joints {robot.joint_names}"
+            except PegasusError as exc:
+                loaded = "does not load in pegasus"
+                findings.append(f"load: {_one_line(exc)}")
+    for f in findings:
+        print(f"{path}: {f}")
+    print(f"{path}: {len(findings)} finding(s); {loaded}; {note}")
+    return 1 if findings else 0
+
+
 # ----------------------------------------------------------------------------- scenarios
 def _scenario(args: argparse.Namespace) -> Any:
     """The scenario named on the command line, with its ``--set`` overrides applied."""
@@ -440,6 +479,14 @@ def build_parser() -> argparse.ArgumentParser:
         f"a scenario file, or a bundled scenario: {names} (default: paper, the paper's "
         "experiment)"
     )
+    p = sub.add_parser("check", help="check a URDF (inertias, limits, mimic joints, meshes)")
+    p.add_argument("urdf", metavar="URDF", help="the URDF file")
+    p.add_argument("--tip-frame", metavar="NAME", help="also load it with this tip frame")
+    p.add_argument(
+        "--package-dir", action="append", metavar="DIR", help="where package:// meshes live"
+    )
+    p.set_defaults(func=_cmd_check)
+
     p = sub.add_parser("simulate", help="run a scenario (default: the paper's experiment)")
     p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml|NAME", help=scenario_help)
     p.add_argument(

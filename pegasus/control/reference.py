@@ -18,6 +18,7 @@ import math
 import warnings
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from pegasus.dynamics.contact import Wall
@@ -142,6 +143,8 @@ def desired_configuration(
     preferred: ArrayLike | None = None,
     posture_weight: float = 1e-4,
     tolerance: float = 1e-6,
+    keep_orientation: bool = False,
+    orientation_tolerance: float = 1e-4,
 ) -> FloatArray:
     """q_d [rad] that presses any robot's tip ``force`` [N] into ``wall`` (F_d / k deep).
 
@@ -152,12 +155,17 @@ def desired_configuration(
     posture term (weight w [m^2/rad^2], small) picks, among the arm's redundant solutions,
     the one nearest the preferred posture (default ``q_init``).
 
-    Raises:
-        ForceUnreachable: if the best posture misses p* by more than ``tolerance`` [m]; the
-            message says by how much.
-    """
-    from scipy.optimize import least_squares
+    With ``keep_orientation=True`` the tip frame also keeps its orientation at ``q_init``:
+    the residual adds log3(R_init^T R(q)) [rad] (1 rad weighs as 1 m), and the solution must
+    match it within ``orientation_tolerance`` [rad] (a tool held square to the wall; needs
+    six joints, or a wall the arm meets with its orientation unchanged).
 
+    Raises:
+        ForceUnreachable: if the best posture misses p* by more than ``tolerance`` [m] (or the
+            orientation by more than ``orientation_tolerance``); the message says by how
+            much and names the largest force that is reachable there (``max_force`` [N],
+            None if not even the contact point is).
+    """
     F = float(force)
     if not math.isfinite(F) or F < 0:
         raise ParameterError(f"desired force must be finite and >= 0 N, got {force!r}")
@@ -169,33 +177,94 @@ def desired_configuration(
     else:
         c = np.asarray(contact_point, dtype=float).reshape(3)
         c = c - float(wall.n @ (c - wall.p)) * wall.n  # onto the plane
-    target = c - wall.desired_penetration(F) * wall.n
-    sw = math.sqrt(posture_weight)
-    lower, upper = _model_bounds(robot)
-    x0 = np.clip(q0, lower + 1e-9, upper - 1e-9)
-
-    def residual(q: FloatArray) -> FloatArray:
-        return np.concatenate([robot.tip_position(q) - target, sw * (q - q_pref)])
-
-    def jac(q: FloatArray) -> FloatArray:
-        return np.vstack([robot.tip_jacobian(q), sw * np.eye(robot.n)])
-
-    sol = least_squares(residual, x0, jac=jac, bounds=(lower, upper), method="trf",
-                        xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
-    q = np.asarray(sol.x)
-    # polish the position residual alone (the posture term biases it by O(w))
-    sol2 = least_squares(lambda x: robot.tip_position(x) - target, q,
-                         jac=lambda x: robot.tip_jacobian(x), bounds=(lower, upper),
-                         method="trf", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=500)
-    q = np.asarray(sol2.x)
-    miss = float(np.linalg.norm(robot.tip_position(q) - target))
-    if miss > tolerance:
+    R0 = robot.tip_rotation(q0) if keep_orientation else None
+    ik = _PressIK(robot, wall, c, q0, q_pref, posture_weight, R0)
+    q, miss, rot_miss = ik.solve(F)
+    if miss > tolerance or rot_miss > orientation_tolerance:
+        f_max = ik.largest_force(F, tolerance, orientation_tolerance)
+        what = (f"misses the target by {miss * 1e3:.3f} mm" if miss > tolerance else
+                f"turns the tool by {math.degrees(rot_miss):.3f} deg")
+        kept = " with the tool orientation kept" if keep_orientation else ""
+        reach = (f"not even the contact point itself (0 N) is reachable{kept}" if f_max is None else
+                 f"the largest force reachable there{kept} is {f_max:.4g} N")
         raise ForceUnreachable(
             f"cannot press {F:g} N on the wall at {np.round(c, 4).tolist()} m: the closest "
-            f"posture within the joint limits misses the target by {miss * 1e3:.3f} mm; move "
-            "the wall or the contact point closer, or lower the force"
+            f"posture within the joint limits{kept} {what}; {reach}. Lower the force, or "
+            "move the wall or the contact point closer",
+            max_force=f_max,
         )
     return q
+
+
+class _PressIK:
+    """The inverse kinematics of `desired_configuration` for one wall and contact point."""
+
+    def __init__(self, robot: RobotModel, wall: Wall, c: FloatArray, q0: FloatArray,
+                 q_pref: FloatArray, posture_weight: float, R0: FloatArray | None) -> None:
+        self.robot, self.wall, self.c, self.q_pref, self.R0 = robot, wall, c, q_pref, R0
+        self.sw = math.sqrt(posture_weight)
+        self.lower, self.upper = _model_bounds(robot)
+        self.x0 = np.clip(q0, self.lower + 1e-9, self.upper - 1e-9)
+
+    def _rot_residual(self, q: FloatArray) -> FloatArray:
+        assert self.R0 is not None
+        return np.asarray(pin.log3(self.R0.T @ self.robot.tip_rotation(q)))
+
+    def _rot_jacobian(self, q: FloatArray) -> FloatArray:
+        assert self.R0 is not None
+        Rerr = self.R0.T @ self.robot.tip_rotation(q)
+        return np.asarray(pin.Jlog3(Rerr)) @ self.robot.tip_angular_jacobian(q)
+
+    def solve(self, F: float) -> tuple[FloatArray, float, float]:
+        """(q, position miss [m], orientation miss [rad]) for force F [N]."""
+        from scipy.optimize import least_squares
+
+        robot, sw, n = self.robot, self.sw, self.robot.n
+        target = self.c - self.wall.desired_penetration(F) * self.wall.n
+        keep = self.R0 is not None
+
+        def residual(q: FloatArray, posture: bool) -> FloatArray:
+            parts = [robot.tip_position(q) - target]
+            if keep:
+                parts.append(self._rot_residual(q))
+            if posture:
+                parts.append(sw * (q - self.q_pref))
+            return np.concatenate(parts)
+
+        def jac(q: FloatArray, posture: bool) -> FloatArray:
+            parts = [robot.tip_jacobian(q)]
+            if keep:
+                parts.append(self._rot_jacobian(q))
+            if posture:
+                parts.append(sw * np.eye(n))
+            return np.vstack(parts)
+
+        bounds = (self.lower, self.upper)
+        sol = least_squares(residual, self.x0, jac=jac, bounds=bounds, method="trf",
+                            xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000, args=(True,))
+        # polish the task residual alone (the posture term biases it by O(w))
+        sol2 = least_squares(residual, np.asarray(sol.x), jac=jac, bounds=bounds, method="trf",
+                             xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=500, args=(False,))
+        q = np.asarray(sol2.x)
+        miss = float(np.linalg.norm(robot.tip_position(q) - target))
+        rot_miss = float(np.linalg.norm(self._rot_residual(q))) if keep else 0.0
+        return q, miss, rot_miss
+
+    def largest_force(self, F: float, tol: float, rot_tol: float) -> float | None:
+        """The largest force in [0, F] whose posture is reachable (bisection to 0.1 %)."""
+        def ok(f: float) -> bool:
+            _, miss, rot = self.solve(f)
+            return miss <= tol and rot <= rot_tol
+
+        if not ok(0.0):
+            return None
+        lo, hi = 0.0, F
+        for _ in range(40):
+            if hi - lo <= 1e-3 * max(lo, 1e-3):
+                break
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+        return lo
 
 
 def _model_bounds(robot: RobotModel) -> tuple[FloatArray, FloatArray]:

@@ -427,6 +427,18 @@ class RobotModel:
         """Linear velocity of the tip [m/s], world axes, shape (3,)."""
         return np.asarray(self.tip_jacobian(q) @ as_vector("v", v, self.n))
 
+    # ----------------------------------------------------------------- tip orientation
+    def tip_rotation(self, q: ArrayLike) -> FloatArray:
+        """Orientation of the tip frame in world axes, a rotation matrix, shape (3, 3)."""
+        pin.forwardKinematics(self.model, self.data, self._q(q))
+        return np.array(pin.updateFramePlacement(self.model, self.data, self.tip_frame_id).rotation)
+
+    def tip_angular_jacobian(self, q: ArrayLike) -> FloatArray:
+        """Angular Jacobian of the tip [1/s per joint rate], in the tip frame's axes, (3, n)."""
+        J = pin.computeFrameJacobian(self.model, self.data, self._q(q), self.tip_frame_id,
+                                     pin.ReferenceFrame.LOCAL)
+        return self.coordinates.jacobian_from_urdf(np.asarray(J).reshape(6, self.n)[3:])
+
     # ----------------------------------------------------------------- unchecked fast paths
     # For controllers in the per-sample loop: the caller has validated its inputs once (finite
     # float arrays of shape (n,)) and passes URDF coordinates qu = T q, vu = T v (`_to_urdf`),
