@@ -10,8 +10,10 @@ in the model's coordinates, which may differ from the URDF's by a constant linea
 in world axes: positions [m], angles [rad], torques [N m], forces [N]; the tip Jacobian is the
 3 x n linear part in ``LOCAL_WORLD_ALIGNED`` (world axes, at the tip frame's origin).
 
-Joints must have one coordinate each (nq == nv: revolute or prismatic joints). Continuous or
-floating joints are rejected with a `ModelError`.
+Joints are revolute, prismatic or continuous (one angle each in pegasus's state, Pinocchio's
+(cos, sin) inside: `pegasus.dynamics.continuous`). Floating bases are rejected with
+`FloatingBase` (``fixed_base=True`` locks them), other multi-coordinate joints with a
+`ModelError`.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from pegasus.dynamics.continuous import ConfigurationMap, is_continuous, unsupported_joints
 from pegasus.dynamics.coordinates import CoordinateMap
 from pegasus.dynamics.joint_locking import floating_joints, joints_to_lock, resolve_frame
 from pegasus.errors import FloatingBase, ModelError, ModelFileNotFound, ModelWarning, ShapeError
@@ -124,19 +127,19 @@ class RobotModel:
                 "simulates fixed-base arms; load it with fixed_base=True to bolt the base at "
                 "the origin"
             )
-        if model.nq != model.nv:
-            kinds = sorted({j.shortname() for j in model.joints[1:]})
+        bad = unsupported_joints(model)
+        if bad:
             raise ModelError(
-                f"model has nq={model.nq} != nv={model.nv} (joint types {kinds}); pegasus "
-                "needs one coordinate per joint: use revolute/prismatic joints (replace "
-                "continuous joints by revolute ones with limits), or lock them with "
-                "locked_joints="
+                f"model has joints with several coordinates: {', '.join(bad)}; pegasus drives "
+                "revolute, continuous and prismatic joints: replace them in the URDF, or lock "
+                "them with locked_joints="
             )
         if model.nv == 0:
             raise ModelError("model has no movable joint; give a URDF with at least one joint")
         if not np.isfinite(gravity) or gravity < 0:
             raise ModelError(f"gravity must be a finite magnitude >= 0 m/s^2, got {gravity}")
         self.model = model
+        self.configuration = ConfigurationMap(model)
         self.model.gravity.linear = np.array([0.0, 0.0, -float(gravity)])
         self.data = model.createData()
         self.name = name or model.name or "robot"
@@ -284,15 +287,14 @@ class RobotModel:
         """Movable joints with their URDF limits (in URDF coordinates)."""
         out = []
         for j in range(1, self.model.njoints):
-            idx = self.model.joints[j].idx_q
-            out.append(
-                JointInfo(
-                    self.model.names[j],
-                    self.model.joints[j].shortname(),
-                    float(self.model.lowerPositionLimit[idx]),
-                    float(self.model.upperPositionLimit[idx]),
-                )
+            jm = self.model.joints[j]
+            idx = jm.idx_q
+            lo, hi = (
+                (-math.inf, math.inf) if is_continuous(jm) else
+                (float(self.model.lowerPositionLimit[idx]),
+                 float(self.model.upperPositionLimit[idx]))
             )
+            out.append(JointInfo(self.model.names[j], jm.shortname(), lo, hi))
         return out
 
     @property
@@ -305,7 +307,8 @@ class RobotModel:
 
     def neutral(self) -> FloatArray:
         """Pinocchio's neutral configuration, in model coordinates."""
-        return np.asarray(self.coordinates.from_urdf(pin.neutral(self.model)), dtype=float)
+        q_urdf = self.configuration.from_pin(pin.neutral(self.model))
+        return np.asarray(self.coordinates.from_urdf(q_urdf), dtype=float)
 
     def to_urdf_coordinates(self, q: ArrayLike) -> FloatArray:
         """q_urdf = T q."""
@@ -358,13 +361,13 @@ class RobotModel:
 
         Pinocchio's Christoffel-consistent factorisation, so dM/dt - 2C is skew-symmetric.
         """
-        Cu = pin.computeCoriolisMatrix(self.model, self.data, self._q(q), self._v(v))
+        Cu = pin.computeCoriolisMatrix(self.model, self.data, self._pin_q(self._q(q)), self._v(v))
         Cu = np.array(Cu).reshape(self.n, self.n)
         return np.asarray(self.coordinates.matrix_from_urdf(Cu))
 
     def gravity_torque(self, q: ArrayLike) -> FloatArray:
         """Gravity torque G(q) [N m], shape (n,): the gradient of the potential energy."""
-        Gu = pin.computeGeneralizedGravity(self.model, self.data, self._q(q))
+        Gu = pin.computeGeneralizedGravity(self.model, self.data, self._pin_q(self._q(q)))
         return np.asarray(self.coordinates.force_from_urdf(np.array(Gu)))
 
     def nonlinear_effects(self, q: ArrayLike, v: ArrayLike) -> FloatArray:
@@ -373,7 +376,7 @@ class RobotModel:
 
     def inverse_dynamics(self, q: ArrayLike, v: ArrayLike, a: ArrayLike) -> FloatArray:
         """RNEA: tau = M(q) a + C(q, v) v + G(q) [N m], shape (n,)."""
-        tau = pin.rnea(self.model, self.data, self._q(q), self._v(v), self._v(a, "a"))
+        tau = pin.rnea(self.model, self.data, self._pin_q(self._q(q)), self._v(v), self._v(a, "a"))
         return np.asarray(self.coordinates.force_from_urdf(np.array(tau)))
 
     def forward_dynamics(
@@ -399,7 +402,7 @@ class RobotModel:
         a_u = pin.aba(
             self.model,
             self.data,
-            self._q(q),
+            self._pin_q(self._q(q)),
             self._v(v),
             np.asarray(self.coordinates.force_to_urdf(tau_m)),
         )
@@ -408,11 +411,12 @@ class RobotModel:
     # ----------------------------------------------------------------- energy
     def kinetic_energy(self, q: ArrayLike, v: ArrayLike) -> float:
         """Kinetic energy 1/2 v^T M(q) v [J]."""
-        return float(pin.computeKineticEnergy(self.model, self.data, self._q(q), self._v(v)))
+        return float(pin.computeKineticEnergy(self.model, self.data, self._pin_q(self._q(q)),
+                                                self._v(v)))
 
     def potential_energy(self, q: ArrayLike) -> float:
         """Gravitational potential energy [J] (zero at z = 0)."""
-        return float(pin.computePotentialEnergy(self.model, self.data, self._q(q)))
+        return float(pin.computePotentialEnergy(self.model, self.data, self._pin_q(self._q(q))))
 
     # ----------------------------------------------------------------- tip kinematics
     def tip_position(self, q: ArrayLike) -> FloatArray:
@@ -430,13 +434,13 @@ class RobotModel:
     # ----------------------------------------------------------------- tip orientation
     def tip_rotation(self, q: ArrayLike) -> FloatArray:
         """Orientation of the tip frame in world axes, a rotation matrix, shape (3, 3)."""
-        pin.forwardKinematics(self.model, self.data, self._q(q))
+        pin.forwardKinematics(self.model, self.data, self._pin_q(self._q(q)))
         return np.array(pin.updateFramePlacement(self.model, self.data, self.tip_frame_id).rotation)
 
     def tip_angular_jacobian(self, q: ArrayLike) -> FloatArray:
         """Angular Jacobian of the tip [1/s per joint rate], in the tip frame's axes, (3, n)."""
-        J = pin.computeFrameJacobian(self.model, self.data, self._q(q), self.tip_frame_id,
-                                     pin.ReferenceFrame.LOCAL)
+        J = pin.computeFrameJacobian(self.model, self.data, self._pin_q(self._q(q)),
+                                     self.tip_frame_id, pin.ReferenceFrame.LOCAL)
         return self.coordinates.jacobian_from_urdf(np.asarray(J).reshape(6, self.n)[3:])
 
     # ----------------------------------------------------------------- unchecked fast paths
@@ -448,27 +452,35 @@ class RobotModel:
         """T x for a validated (n,) array (q, v or a), unchecked."""
         return self.coordinates.to_urdf(x)
 
+    def _pin_q(self, qu: FloatArray) -> FloatArray:
+        """Pinocchio's configuration (nq,) of URDF coordinates qu (n,).
+
+        (cos, sin) per continuous joint; qu itself when there is none.
+        """
+        return self.configuration.to_pin(qu)
+
     def _mass_matrix_u(self, qu: FloatArray) -> FloatArray:
         """`mass_matrix` from URDF coordinates, unchecked."""
-        Mu = np.array(pin.crba(self.model, self.data, qu)).reshape(self.n, self.n)
+        Mu = np.array(pin.crba(self.model, self.data, self._pin_q(qu))).reshape(self.n, self.n)
         # Pinocchio fills the upper triangle: mirror it (what np.triu(M) + np.triu(M, 1).T does)
         np.copyto(Mu, Mu.T, where=_strict_lower(self.n))
         return self.coordinates.matrix_from_urdf(Mu)
 
     def _nonlinear_effects_u(self, qu: FloatArray, vu: FloatArray) -> FloatArray:
         """`nonlinear_effects` from URDF coordinates, unchecked."""
-        h = pin.nonLinearEffects(self.model, self.data, qu, vu)
+        h = pin.nonLinearEffects(self.model, self.data, self._pin_q(qu), vu)
         return self.coordinates.force_from_urdf(np.array(h))
 
     def _tip_position_u(self, qu: FloatArray) -> FloatArray:
         """`tip_position` from URDF coordinates, unchecked."""
-        pin.forwardKinematics(self.model, self.data, qu)
+        pin.forwardKinematics(self.model, self.data, self._pin_q(qu))
         oMf = pin.updateFramePlacement(self.model, self.data, self.tip_frame_id)
         return np.array(oMf.translation)
 
     def _tip_jacobian_u(self, qu: FloatArray) -> FloatArray:
         """`tip_jacobian` from URDF coordinates, unchecked."""
-        J = pin.computeFrameJacobian(self.model, self.data, qu, self.tip_frame_id, _LWA)
+        J = pin.computeFrameJacobian(self.model, self.data, self._pin_q(qu), self.tip_frame_id,
+                                     _LWA)
         return self.coordinates.jacobian_from_urdf(np.asarray(J).reshape(6, self.n)[:3])
 
     # ----------------------------------------------------------------- summary

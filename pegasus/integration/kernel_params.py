@@ -56,11 +56,17 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> tuple[Any, ...] | 
     for j in range(1, model.njoints):
         jm = model.joints[j]
         sn = jm.shortname()
-        if jm.nq != 1 or jm.nv != 1 or jm.idx_v != j - 1:
+        if jm.nq not in (1, 2) or jm.nv != 1 or jm.idx_v != j - 1:
             return None
-        if sn in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
+        # a continuous joint (nq = 2: Pinocchio's cos, sin) is a revolute joint of the angle
+        # state for the kernels, which never see Pinocchio's configuration
+        if sn in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned",
+                  "JointModelRevoluteUnboundedUnaligned"):
             axis = np.asarray(jm.extract().axis, dtype=float)
             kind = 0 if "Revolute" in sn else 1
+        elif len(sn) == 14 and sn[:13] == "JointModelRUB" and sn[13] in "XYZ":
+            axis = np.array(_SIMPLE_AXES[sn[13]])
+            kind = 0
         elif len(sn) == 12 and sn[:11] in ("JointModelR", "JointModelP") and sn[11] in "XYZ":
             axis = np.array(_SIMPLE_AXES[sn[11]])
             kind = 0 if sn[10] == "R" else 1

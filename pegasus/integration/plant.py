@@ -53,6 +53,7 @@ class _Plant:
         self.data = robot.model.createData()
         self.fid = robot.tip_frame_id
         self.n = robot.n
+        self.pin_q = robot.configuration.to_pin  # n angles -> Pinocchio's configuration
         cm = robot.coordinates
         self.identity = cm.is_identity
         self.T = cm.T
@@ -82,11 +83,12 @@ class _Plant:
         return x if self.identity else self.T @ x
 
     def tip(self, q: FloatArray) -> FloatArray:
-        pin.forwardKinematics(self.model, self.data, self._to_urdf(q))
+        pin.forwardKinematics(self.model, self.data, self.pin_q(self._to_urdf(q)))
         return np.asarray(pin.updateFramePlacement(self.model, self.data, self.fid).translation)
 
     def jacobian(self, q: FloatArray) -> FloatArray:
-        J = pin.computeFrameJacobian(self.model, self.data, self._to_urdf(q), self.fid, _LWA)
+        J = pin.computeFrameJacobian(self.model, self.data, self.pin_q(self._to_urdf(q)), self.fid,
+                                     _LWA)
         J = np.asarray(J).reshape(6, self.n)[:3]
         return J if self.identity else J @ self.T
 
@@ -127,10 +129,10 @@ class _Plant:
             if self.w2 is not None:
                 dz = dz + self.w2(t)
         if self.identity:
-            a = pin.aba(self.model, self.data, q, v, tau)
+            a = pin.aba(self.model, self.data, self.pin_q(q), v, tau)
         else:
             a = self.T_inv @ pin.aba(
-                self.model, self.data, self.T @ q, self.T @ v, self.T_inv_T @ tau
+                self.model, self.data, self.pin_q(self.T @ q), self.T @ v, self.T_inv_T @ tau
             )
         out = np.empty(3 * n)
         out[:n] = v
@@ -181,6 +183,7 @@ class _FastPlant(_Plant):
             qu, vu, tu = q, v, tau
         else:
             qu, vu, tu = self.T @ q, self.T @ v, self.T_inv_T @ tau
+        qu = self.pin_q(qu)  # continuous joints: (cos, sin)
         if self.wall is not None:
             pin.forwardKinematics(model, data, qu)
             tip = pin.updateFramePlacement(model, data, self.fid).translation

@@ -513,7 +513,8 @@ class ResultViewer:
         if target is not None:
             self.viz.viewer = target
         try:
-            self.viz.display(np.asarray(q_urdf, dtype=float))
+            # continuous joints: Pinocchio's (cos, sin) configuration
+            self.viz.display(self.result.robot.configuration.to_pin(np.asarray(q_urdf, float)))
             wall = self.result.wall
             if wall is not None:
                 poses = marker_poses(
