@@ -232,9 +232,8 @@ class Scenario:
             else:
                 section_cls = _section_types()[key]
                 try:
-                    kwargs[key] = _parse_section(section_cls, value, f"{source}: [{key}]")
-                except ScenarioProblems as exc:
-                    problems += exc.problems
+                    kwargs[key], found = _parse_section(section_cls, value, f"{source}: [{key}]")
+                    problems += found
                 except ScenarioError as exc:
                     problems.append(str(exc))
         scenario = cls(**kwargs)  # a section that failed to parse keeps its (valid) defaults
@@ -439,7 +438,8 @@ def _section_fields(cls: type) -> tuple[dict[str, Any], dict[str, str]]:
     return hints, {_toml_key(f.name): f.name for f in dataclasses.fields(cls)}
 
 
-def _parse_section(cls: type, value: Any, where: str) -> Any:
+def _parse_section(cls: type, value: Any, where: str) -> tuple[Any, list[str]]:
+    """The section built from its valid keys, and the problems of the others."""
     if not isinstance(value, dict):
         raise ScenarioError(f"{where} must be a table of keys, got {type(value).__name__}")
     hints, fields = _section_fields(cls)
@@ -457,8 +457,7 @@ def _parse_section(cls: type, value: Any, where: str) -> Any:
             kwargs[name] = _coerce(raw, hints[name], f"{where} {key}")
         except ScenarioError as exc:
             problems.append(str(exc))
-    _raise_problems(where, problems)
-    return cls(**kwargs)
+    return cls(**kwargs), problems
 
 
 def _coerce(raw: Any, tp: Any, where: str) -> Any:
@@ -668,7 +667,8 @@ def build(
             lock_grippers=rs.lock_grippers, fixed_base=rs.fixed_base,
         )
     n = robot.n
-    lists = resolve_per_joint(scenario, n, neutral_deg=np.degrees(robot.neutral()).tolist())
+    neutral = None if rs.model == "pegasus" else np.degrees(robot.neutral()).tolist()
+    lists = resolve_per_joint(scenario, n, neutral_deg=neutral)
 
     def per_joint(key: str, values: tuple[float, ...]) -> tuple[float, ...]:
         return lists[key]  # checked (every problem at once) by resolve_per_joint

@@ -7,8 +7,8 @@
   every length problem at once (`ScenarioProblems`). A list of one entry applies to every
   joint; a list left at its three-joint default (the Pegasus arm's) on a robot with n != 3
   joints becomes the first joint's value followed by the last value n - 1 times (Table 2's
-  pattern: waist, then the elbow's value), and the initial posture becomes the robot's
-  neutral configuration.
+  pattern: waist, then the elbow's value). The initial posture left at its default (the
+  Pegasus's) becomes the robot's neutral configuration for any other robot.
 """
 
 from __future__ import annotations
@@ -95,7 +95,8 @@ def resolve_per_joint(
         scenario: the scenario.
         n: the robot's joint count.
         neutral_deg: the robot's neutral configuration [deg], shape (n,): the initial posture
-            when ``initial.q_deg`` is left at its three-joint default and n != 3.
+            when ``initial.q_deg`` is left at its default (pass None for the Pegasus, whose
+            default it is).
 
     Returns:
         {file key: tuple of n floats}; keys whose value is None (unset optional lists) are
@@ -112,15 +113,15 @@ def resolve_per_joint(
         if values is None:
             continue
         values = tuple(values)
-        if len(values) == 1:
+        is_default = values == getattr(type(spec)(), name)  # the section's default
+        if key == "initial.q_deg" and is_default and neutral_deg is not None:
+            out[key] = tuple(float(x) for x in neutral_deg)
+        elif len(values) == 1:
             out[key] = values * n
         elif len(values) == n:
             out[key] = values
-        elif values == getattr(type(spec)(), name) and n >= 1:  # the section's default
-            if key == "initial.q_deg" and neutral_deg is not None:
-                out[key] = tuple(float(x) for x in neutral_deg)
-            else:
-                out[key] = (values[0],) + (values[-1],) * (n - 1)
+        elif is_default and n >= 1:
+            out[key] = (values[0],) + (values[-1],) * (n - 1)
         else:
             problems.append(f"{key} has {len(values)} entries; the robot has {n} joints (give "
                             f"{n} values, or one for every joint)")

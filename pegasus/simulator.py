@@ -350,9 +350,10 @@ def simulate(
                 )
             method = "compiled" if P is not None else "fast"
         y0 = np.concatenate([q0, v0, z0a])
+        before = clock.seconds  # compile time of the setup; _Run.__init__ may compile too
         run = _Run(plant, ctrl, opts, method, P, y0, t0, float(duration), float(control_rate),
                    sensor_noise)
-        run.clock, run.compile_before = clock, clock.seconds
+        run.clock, run.compile_before = clock, before
         return run.execute()
 
 
