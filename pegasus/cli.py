@@ -556,6 +556,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_BAD_INPUT
+    import warnings
+
+    shown = warnings.showwarning
+    warnings.showwarning = _show_warning
     try:
         return int(args.func(args))
     except SimulationDiverged as exc:
@@ -570,6 +574,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("pegasus: interrupted", file=sys.stderr)
         return 130
+    finally:
+        warnings.showwarning = shown
+
+
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: Any = None, line: str | None = None) -> None:
+    """Warnings on the command line: one ``pegasus: warning: ...`` line on stderr."""
+    print(f"pegasus: warning: {' '.join(str(message).split())}", file=file or sys.stderr)
 
 
 def _one_line(exc: BaseException) -> str:

@@ -753,7 +753,10 @@ def _lock(model: Any, locked_joints: Sequence[str]) -> Any:
     if not locked_joints:
         return model
     ids = _joint_ids(model, locked_joints)
-    return pin.buildReducedModel(model, ids, pin.neutral(model))
+    try:
+        return pin.buildReducedModel(model, ids, pin.neutral(model))
+    except (ValueError, RuntimeError) as exc:
+        raise _lock_error(locked_joints, exc) from None
 
 
 def _lock_with_geometry(
@@ -761,8 +764,20 @@ def _lock_with_geometry(
 ) -> tuple[Any, Any, Any]:
     ids = _joint_ids(model, locked_joints)
     q0 = pin.neutral(model)
-    reduced, geoms = pin.buildReducedModel(model, [visual, collision], ids, q0)
+    try:
+        reduced, geoms = pin.buildReducedModel(model, [visual, collision], ids, q0)
+    except (ValueError, RuntimeError) as exc:
+        raise _lock_error(locked_joints, exc) from None
     return reduced, geoms[0], geoms[1]
+
+
+def _lock_error(locked_joints: Sequence[str], exc: Exception) -> ModelError:
+    why = " ".join(str(exc).split())
+    return ModelError(
+        f"cannot lock joints {', '.join(locked_joints)}: Pinocchio refuses ({why}); a model "
+        "with several frames of one name cannot be reduced: rename them in the URDF, or pass "
+        "lock_grippers=False and no locked_joints"
+    )
 
 
 def _joint_ids(model: Any, names: Sequence[str]) -> list[int]:
