@@ -340,6 +340,8 @@ def simulate(
     plant = (_Plant if method == "reference" else _FastPlant)(*plant_args)
     P: tuple[Any, ...] | None = None
     use_numba = method in ("auto", "compiled") and (method == "compiled" or numba_available())
+    if method == "auto" and not use_numba:
+        _warn_no_numba()
     with compile_clock.measure() as clock:
         if method in ("auto", "compiled"):
             P = _kernel_params(plant, generated=opts.generated_dynamics) if use_numba else None
@@ -355,6 +357,19 @@ def simulate(
                    sensor_noise)
         run.clock, run.compile_before = clock, before
         return run.execute()
+
+
+_NO_NUMBA_WARNED: list[bool] = []
+
+
+def _warn_no_numba() -> None:
+    """Once per process: numba is a dependency, so its absence is a broken install."""
+    if not _NO_NUMBA_WARNED:
+        _NO_NUMBA_WARNED.append(True)
+        logger.warning(
+            "numba cannot be imported: simulating on the pure-Python path, about 100x slower "
+            "than the compiled one; pip install numba (a pegasus dependency) to fix it"
+        )
 
 
 def _refuse_initial_penetration(robot: RobotModel, wall: Wall, q0: FloatArray) -> None:

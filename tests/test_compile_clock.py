@@ -1,0 +1,69 @@
+"""Numba's compile time is measured, announced once, and kept out of the run's wall time."""
+
+from __future__ import annotations
+
+import io
+import logging
+
+import numba
+import numpy as np
+
+import pegasus
+from pegasus.integration import compile_clock
+from pegasus.simulator import IntegratorOptions
+
+
+def test_a_fresh_compile_is_measured_and_announced(monkeypatch):
+    """A new numba function (no cache): its first call is counted and announced once."""
+    monkeypatch.setattr(compile_clock, "_announced", compile_clock.threading.Event())
+    err = io.StringIO()
+    monkeypatch.setattr(compile_clock.sys, "stderr", err)
+
+    @numba.njit(cache=False)
+    def f(x):
+        return x * 2.0 + 1.0
+
+    with compile_clock.measure() as clock:
+        assert f(1.0) == 3.0
+        first = clock.seconds
+        f(2.0)  # compiled: no more compile time
+    assert first > 0.0 and clock.seconds == first
+    assert err.getvalue().startswith("pegasus: compiling kernels once (about ")
+    with compile_clock.measure() as clock2:
+        f(3.0)
+    assert clock2.seconds == 0.0
+    assert err.getvalue().count("compiling kernels once") == 1
+
+
+def test_simulate_reports_compile_time_apart_from_wall_time():
+    """info has compile_time_s >= 0; wall_time_s + compile_time_s fits in the elapsed time."""
+    import time
+
+    robot = pegasus.load_pegasus()
+    wall = pegasus.Wall.paper(x0=0.45, stiffness=1000.0)
+    t0 = time.perf_counter()
+    res = pegasus.simulate(robot, q0=np.radians([22.5, 45.0, 45.0]), duration=0.05, wall=wall)
+    elapsed = time.perf_counter() - t0
+    assert res.info["compile_time_s"] >= 0.0
+    assert 0.0 < res.info["wall_time_s"] <= elapsed
+    assert res.info["wall_time_s"] + res.info["compile_time_s"] <= elapsed + 1e-6
+
+
+def test_without_numba_the_pure_python_path_runs_and_agrees(monkeypatch, caplog):
+    """numba missing (a broken install): 'auto' falls back to "fast" with a warning, and the
+    run equals the compiled one to 1e-9 rad (the paths' tested agreement)."""
+    import pegasus.simulator as sim
+
+    robot = pegasus.load_pegasus()
+    wall = pegasus.Wall.paper(x0=0.45, stiffness=1000.0)
+    kw = dict(q0=[0.0, 1.2, 1.2], duration=0.6, wall=wall)  # the API block's free strike
+    compiled = pegasus.simulate(robot, **kw)
+    assert compiled.info["method"] == "compiled"
+    monkeypatch.setattr(sim, "numba_available", lambda: False)
+    monkeypatch.setattr(sim, "_NO_NUMBA_WARNED", [])
+    with caplog.at_level(logging.WARNING, logger="pegasus.simulator"):
+        fallback = pegasus.simulate(robot, **kw, options=IntegratorOptions())
+    assert fallback.info["method"] == "fast"
+    assert "numba cannot be imported" in caplog.text
+    assert [e.kind for e in fallback.events] == [e.kind for e in compiled.events]
+    np.testing.assert_allclose(fallback.q, compiled.q, atol=1e-9)
