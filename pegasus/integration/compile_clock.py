@@ -77,14 +77,14 @@ def measure() -> Iterator[CompileTime]:
         yield clock
         return
 
-    class _Lock(ev.Listener):  # type: ignore[misc, name-defined]
+    class _Lock(ev.Listener):  # type: ignore[name-defined]
         def on_start(self, event: Any) -> None:
             clock._start()
 
         def on_end(self, event: Any) -> None:
             clock._end()
 
-    class _Compile(ev.Listener):  # type: ignore[misc, name-defined]
+    class _Compile(ev.Listener):  # type: ignore[name-defined]
         def on_start(self, event: Any) -> None:
             announce()
 
