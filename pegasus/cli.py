@@ -228,7 +228,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                 run.result.metadata[key] = run.metrics[key]
         save_result(run.result, args.save)
     metrics = {k: run.metrics.get(k) for k in JSON_KEYS}
-    metrics["compile_time_s"] = float(run.result.info.get("compile_time_s", 0.0))
     metrics["scenario"] = scenario.name
     metrics["q_d_rad"] = run.setup.q_d.tolist()
     metrics["events"] = [

@@ -63,6 +63,7 @@ def basic_metrics(
         "control_rate_hz": float(result.control_rate),
         "wall_time_s": result.wall_time,
         "real_time_factor": result.real_time_factor,
+        "compile_time_s": float(result.info.get("compile_time_s", 0.0)),
         "rhs_evaluations": int(result.info.get("rhs_evaluations", 0)),
         "status": result.status,
     }
@@ -120,7 +121,7 @@ def closed_loop_metrics(
 # ------------------------------------------------------------------------------ rebound study
 #: Metrics of `rebound_metrics` that depend on the machine, not on the run (left out of
 #: reproducible tables such as sweep results).
-TIMING_KEYS = ("wall_time_s", "real_time_factor")
+TIMING_KEYS = ("wall_time_s", "real_time_factor", "compile_time_s")
 
 
 def permanent_contact_time(result: SimulationResult) -> float | None:

@@ -92,14 +92,23 @@ def test_wrong_shape_names_expected_shape(pegasus_robot, method, args):
         getattr(pegasus_robot, method)(*args)
 
 
-def test_continuous_joints_are_rejected(tmp_path):
-    """nq != nv (a continuous joint) is a ModelError that says how to fix the URDF."""
+def test_continuous_joints_load_and_floating_ones_are_named(tmp_path):
+    """A continuous joint is one unlimited angle (nq = 2 in Pinocchio, n = 1 here); a URDF
+    'floating' joint is a FloatingBase error that names the fix."""
+    body = (
+        "<link name='b'><inertial><mass value='1'/>"
+        "<inertia ixx='1' ixy='0' ixz='0' iyy='1' iyz='0' izz='1'/></inertial></link></robot>"
+    )
     p = tmp_path / "c.urdf"
     p.write_text(
         "<robot name='r'><link name='a'/><joint name='j' type='continuous'><parent link='a'/>"
-        "<child link='b'/><axis xyz='0 0 1'/></joint><link name='b'><inertial>"
-        "<mass value='1'/><inertia ixx='1' ixy='0' ixz='0' iyy='1' iyz='0' izz='1'/>"
-        "</inertial></link></robot>"
+        "<child link='b'/><axis xyz='0 0 1'/></joint>" + body
     )
-    with pytest.raises(errors.ModelError, match="revolute"):
+    r = pegasus.RobotModel.from_urdf(p, "b")
+    assert r.model.nq == 2 and r.n == 1 and r.joints[0].lower == -np.inf
+    p.write_text(
+        "<robot name='r'><link name='a'/><joint name='j' type='floating'><parent link='a'/>"
+        "<child link='b'/></joint>" + body
+    )
+    with pytest.raises(errors.FloatingBase, match="fixed_base=True"):
         pegasus.RobotModel.from_urdf(p, "b")

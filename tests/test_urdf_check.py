@@ -102,3 +102,42 @@ def test_check_command(tmp_path):
         assert main(["check", str(p)]) == 1
     assert "4 finding(s)" in out.getvalue()
     assert main(["check", str(tmp_path / "missing.urdf")]) == 2
+
+
+def _old_pegasus_urdf() -> str:
+    """The bundled URDF with the inertias it had before the fix: waist (0, 0, I1) and 0 kg,
+    axial moments 0 (what MuJoCo refused)."""
+    text = pegasus_urdf_path().read_text()
+    old = text.replace(
+        '<mass value="0.1"/>\n      <inertia ixx="0.000243" ixy="0" ixz="0" iyy="0.000243"',
+        '<mass value="0.0"/>\n      <inertia ixx="0.0" ixy="0" ixz="0" iyy="0.0"',
+    ).replace('ixx="1e-12"', 'ixx="0.0"')
+    assert old.count('ixx="0.0"') == 3 and '<mass value="0.0"/>' in old
+    return old
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["output", "full"])
+def test_inertia_fix_leaves_the_paper_run_unchanged(tmp_path, monkeypatch, mode):
+    """The paper's 10 s run with the old and the fixed inertias: the same events and rows,
+    q within 1e-9 rad and the final force within 1e-8 N (the integrator paths' agreement;
+    measured: 5.5e-11 rad and 2.8e-10 N). Only izz of the waist and a 1e-12 kg m^2 axial
+    moment differ, which cannot move the trajectories beyond rounding and tolerance."""
+    from pegasus.dynamics import pegasus_arm
+    from pegasus.scenario import paper_scenario, run_scenario
+
+    new = run_scenario(paper_scenario(), mode=mode)
+    old_path = tmp_path / "pegasus_old.urdf"
+    old_path.write_text(_old_pegasus_urdf())
+    monkeypatch.setattr(pegasus_arm, "pegasus_urdf_path", lambda: old_path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ModelWarning)  # the old file's findings
+        old = run_scenario(paper_scenario(), mode=mode)
+    assert old.setup.robot.link_masses["waist"] == 0.0  # the old file was used
+    assert new.setup.robot.link_masses["waist"] == 0.1
+    assert [e.kind for e in old.result.events] == [e.kind for e in new.result.events]
+    for a, b in zip(old.result.events, new.result.events, strict=True):
+        assert abs(a.time - b.time) < 1e-9
+    assert old.result.q.shape == new.result.q.shape
+    np.testing.assert_allclose(old.result.q, new.result.q, rtol=0, atol=1e-9)
+    assert abs(old.metrics["final_force_N"] - new.metrics["final_force_N"]) < 1e-8
