@@ -58,11 +58,14 @@ def _cmd_model(args: argparse.Namespace) -> int:
     elif args.urdf is not None:
         if args.tip_frame is None:
             raise PegasusError("--urdf needs --tip-frame NAME (the frame that touches the wall)")
-        robot = RobotModel.from_urdf(args.urdf, args.tip_frame)
+        robot = RobotModel.from_urdf(args.urdf, args.tip_frame, fixed_base=args.fixed_base,
+                                     lock_grippers=not args.keep_grippers)
     else:
         if args.tip_frame is None:
             raise PegasusError("--robot needs --tip-frame NAME (the frame that touches the wall)")
-        robot = RobotModel.from_example_robot_data(args.robot, args.tip_frame)
+        robot = RobotModel.from_example_robot_data(args.robot, args.tip_frame,
+                                                   fixed_base=args.fixed_base,
+                                                   lock_grippers=not args.keep_grippers)
     summary = robot.summary()
     if args.json:
         _print_json(summary, "-")
@@ -469,6 +472,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", metavar="NAME", help="an example-robot-data robot, e.g. ur5")
     p.add_argument("--tip-frame", metavar="NAME", help="the frame that touches the wall")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.add_argument("--fixed-base", action="store_true", help="bolt a floating base down")
+    p.add_argument(
+        "--keep-grippers", action="store_true", help="do not lock the gripper joints"
+    )
     p.set_defaults(func=_cmd_model)
 
     from pegasus.scenario import CONTROLLERS, MODES, bundled_scenarios

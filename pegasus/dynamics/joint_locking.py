@@ -124,7 +124,8 @@ def joints_to_lock(
         raise FloatingBase(
             f"robot {robot!r} has a floating base (joint {floating[0]!r}, "
             f"{model.joints[model.getJointId(floating[0])].shortname()}): pegasus simulates "
-            "fixed-base arms; load it with fixed_base=True to bolt the base at the origin"
+            "fixed-base arms; load it with fixed_base=True (pegasus model --fixed-base; "
+            "robot.fixed_base = true in a scenario) to bolt the base at the origin"
         )
     names += [f for f in floating if f not in names]
     if lock_grippers:
