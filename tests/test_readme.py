@@ -60,6 +60,17 @@ def _blocks(lang: str) -> list[str]:
     return [body for tag, body in _BLOCK.findall(README.read_text()) if tag == lang]
 
 
+def _sections_with(lang: str) -> list[tuple[str, str]]:
+    """(section title, block) of every block in ``lang``, in README order."""
+    out = []
+    text = README.read_text()
+    for m in _BLOCK.finditer(text):
+        if m.group(1) == lang:
+            title = text.rfind("\n## ", 0, m.start())
+            out.append((text[title + 4:text.index("\n", title + 1)].strip(), m.group(2)))
+    return out
+
+
 def _section_block(title: str) -> str:
     text = README.read_text()
     start = text.index(f"## {title}")
@@ -85,39 +96,53 @@ def _run_python(code: str, folder: Path) -> dict:
 
 
 def test_readme_has_the_blocks_this_test_knows():
-    """Two python blocks, one bash block (the quickstart), the command-line synopsis."""
-    assert len(_blocks("python")) == 2
-    assert len(_blocks("bash")) == 1
+    """The python blocks this file checks beyond running them, and the quickstart."""
+    titles = [t for t, _ in _sections_with("python")]
+    assert "The API in ten lines" in titles and "Your own robot" in titles
+    assert [t for t, _ in _sections_with("bash")][0] == "Quickstart"
 
 
-def test_api_block_runs(tmp_path):
-    """"The API in ten lines": the paper's run, its figure and animation files."""
-    scope = _run_python(_section_block("The API in ten lines"), tmp_path)
+def _api_block_claims(scope: dict, folder: Path) -> None:
+    """The API block: the paper's run (its table's figures), its figure and animation."""
     assert scope["run"].metrics["rebounds"] == 0
     assert abs(scope["run"].metrics["final_force_N"] - 25.0) < 0.05  # the README's table
-    assert (tmp_path / "fig.png").stat().st_size > 0
-    assert (tmp_path / "a.html").stat().st_size > 0
+    assert (folder / "fig.png").stat().st_size > 0
+    assert (folder / "a.html").stat().st_size > 0
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("variant", ["my_arm", "ur5"])
-def test_own_robot_block_runs(tmp_path, variant):
-    """"Your own robot" as written (a two-link arm) and with the UR5 of its comment.
-
-    Both press a floor 50 mm below the tool with 20 N: one contact, no rebound, the final
-    force within 0.5 N (2.5 %) of 20 N after 4 s (what the README says).
-    """
-    code = _section_block("Your own robot")
-    if variant == "ur5":
-        line = next(ln for ln in code.splitlines() if "from_urdf(" in ln)
-        alt = re.search(r"# or (from_example_robot_data\(.*\))", line)
-        assert alt is not None, "the comment names the UR5 alternative"
-        code = code.replace(line, f"robot = pegasus.RobotModel.{alt.group(1)}")
-    scope = _run_python(code, tmp_path)
+def _own_robot_claims(scope: dict, folder: Path) -> None:
+    """What the README says of the "Your own robot" block: pressing a floor 50 mm below the
+    tool with 20 N gives one contact, no rebound, the final force within 0.5 N (2.5 %) of
+    20 N after 4 s, and the run does not start in contact."""
     result = scope["result"]
     assert result.metrics["contacts"] == 1 and result.metrics["rebounds"] == 0
     assert not result.metrics["initial_contact"]
     assert abs(result.contact_force[-1] - 20.0) < 0.5
+
+
+_CLAIMS = {"The API in ten lines": _api_block_claims, "Your own robot": _own_robot_claims}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("title", "code"), _sections_with("python"), ids=[t for t, _ in _sections_with("python")]
+)
+def test_every_python_block_runs(tmp_path, title, code):
+    """Each python block of the README runs as written in a folder that has my_arm.urdf."""
+    scope = _run_python(code, tmp_path)
+    if title in _CLAIMS:
+        _CLAIMS[title](scope, tmp_path)
+
+
+@pytest.mark.slow
+def test_own_robot_block_with_the_ur5(tmp_path):
+    """"Your own robot" with the UR5 line its comment suggests: the same claims hold."""
+    code = _section_block("Your own robot")
+    line = next(ln for ln in code.splitlines() if "from_urdf(" in ln)
+    alt = re.search(r"# or (from_example_robot_data\(.*\))", line)
+    assert alt is not None, "the comment names the UR5 alternative"
+    code = code.replace(line, f"robot = pegasus.RobotModel.{alt.group(1)}")
+    _own_robot_claims(_run_python(code, tmp_path), tmp_path)
 
 
 def _bash_commands() -> list[str]:
