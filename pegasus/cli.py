@@ -12,6 +12,14 @@ import sys
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
+from pegasus.cli_support import (
+    add_set,
+    choices,
+    cmd_check,
+    joint_table,
+    scenario_from_args,
+    show_warning,
+)
 from pegasus.errors import PegasusError, SimulationDiverged
 
 EXIT_BAD_INPUT = 2
@@ -76,7 +84,7 @@ def _cmd_model(args: argparse.Namespace) -> int:
     )
     print(f"tip frame    {summary['tip_frame']}")
     print(f"gravity      {summary['gravity_m_s2']} m/s^2")
-    print(_joint_table(summary["joints"]))
+    print(joint_table(summary["joints"]))
     print(
         "link masses  "
         + ", ".join(f"{k}: {v:.4g} kg" for k, v in summary["link_masses_kg"].items())
@@ -86,95 +94,6 @@ def _cmd_model(args: argparse.Namespace) -> int:
     with np.printoptions(precision=6, suppress=True):
         print(np.array(summary["mass_matrix"]))
     return 0
-
-
-def _joint_table(joints: list[dict[str, Any]]) -> str:
-    """The joints as aligned columns, as wide as the longest name and type."""
-    wn = max([len("name")] + [len(j["name"]) for j in joints])
-    wt = max([len("type")] + [len(j["type"]) for j in joints])
-    pad = " " * len("joints       ")
-    head = f"{'name':<{wn}}  {'type':<{wt}}  {'lower [rad]':>11}  {'upper [rad]':>11}"
-    lines = [f"joints       {head}"]
-    for j in joints:
-        lines.append(
-            f"{pad}{j['name']:<{wn}}  {j['type']:<{wt}}  {j['lower']:>11.4f}  {j['upper']:>11.4f}"
-        )
-    return "\n".join(lines)
-
-
-# ----------------------------------------------------------------------------- check
-def _cmd_check(args: argparse.Namespace) -> int:
-    """``pegasus check URDF``: every finding; exit 1 if there is any, 0 if none."""
-    import warnings
-    from pathlib import Path
-
-    from pegasus.dynamics import RobotModel
-    from pegasus.dynamics.urdf_check import check_urdf_text, yourdfpy_findings
-    from pegasus.errors import ModelFileNotFound, ModelWarning
-
-    path = Path(args.urdf)
-    if not path.is_file():
-        raise ModelFileNotFound(f"URDF file {str(path)!r} does not exist; pass a .urdf file")
-    text = path.read_text(errors="replace")
-    dirs = args.package_dir or []
-    findings = [str(f) for f in check_urdf_text(text, source=str(path), base_dir=path.parent,
-                                                package_dirs=dirs)]
-    extra = yourdfpy_findings(path)
-    if extra is None:
-        note = "yourdfpy not installed (pip install 'pegasus[check]' adds its validation)"
-    else:
-        note = "yourdfpy validation run"
-        findings += [str(f) for f in extra]
-    loaded = "not loaded (no --tip-frame)"
-    if args.tip_frame is not None:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", ModelWarning)  # the findings above, once
-            try:
-                robot = RobotModel.from_urdf(path, args.tip_frame, package_dirs=dirs)
-                loaded = f"loads in pegasus: {robot.n} joints {robot.joint_names}"
-            except PegasusError as exc:
-                loaded = "does not load in pegasus"
-                findings.append(f"load: {_one_line(exc)}")
-    for f in findings:
-        print(f"{path}: {f}")
-    print(f"{path}: {len(findings)} finding(s); {loaded}; {note}")
-    return 1 if findings else 0
-
-
-# ----------------------------------------------------------------------------- scenarios
-def _scenario(args: argparse.Namespace) -> Any:
-    """The scenario named on the command line, with its ``--set`` overrides applied."""
-    from pegasus.scenario import load_scenario
-    from pegasus.scenario_tools import parse_overrides
-
-    scenario = load_scenario(args.scenario)
-    sets = getattr(args, "set", None) or []
-    if sets:
-        scenario = scenario.replace(**parse_overrides(sets))
-    return scenario
-
-
-def _choices(flag: str, text: str, valid: Sequence[str]) -> list[str]:
-    """A comma-separated list of ``valid`` names, or `ScenarioError` naming every bad one."""
-    from pegasus.errors import ScenarioError
-    from pegasus.scenario_tools import did_you_mean
-
-    items = [x.strip() for x in text.split(",") if x.strip()]
-    bad = [f"{x!r}{did_you_mean(x, valid)}" for x in items if x not in valid]
-    if bad or not items:
-        what = f"unknown {', '.join(bad)}" if bad else "an empty list"
-        raise ScenarioError(f"{flag}: {what}; choose from {', '.join(valid)}")
-    return items
-
-
-def _add_set(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--set",
-        action="append",
-        metavar="KEY=VALUE",
-        help="override a scenario field (file names and units), e.g. --set "
-        "controller.mu=[7,9,9] --set simulation.duration_s=2; repeatable",
-    )
 
 
 # ----------------------------------------------------------------------------- simulate
@@ -208,7 +127,7 @@ JSON_KEYS = (
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from pegasus.scenario import run_scenario
 
-    scenario = _scenario(args)
+    scenario = scenario_from_args(args)
     try:
         run = run_scenario(
             scenario, controller=args.controller, mode=args.mode, duration=args.duration
@@ -363,9 +282,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from pegasus.errors import PegasusError as _Err
     from pegasus.scenario import CONTROLLERS, MODES, run_scenario
 
-    kinds = _choices("--controllers", args.controllers, CONTROLLERS)
-    modes = _choices("--modes", args.modes, MODES)
-    scenario = _scenario(args)
+    kinds = choices("--controllers", args.controllers, CONTROLLERS)
+    modes = choices("--modes", args.modes, MODES)
+    scenario = scenario_from_args(args)
     rows = []
     results = {}
     for kind in kinds:
@@ -424,7 +343,7 @@ def _cmd_synth(args: argparse.Namespace) -> int:
 
     from pegasus.scenario import build
 
-    scenario = _scenario(args)
+    scenario = scenario_from_args(args)
     setup = build(scenario, controller="smc-hinf")
     syn = setup.synthesis
     gains = setup.controller.gains
@@ -491,7 +410,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--package-dir", action="append", metavar="DIR", help="where package:// meshes live"
     )
-    p.set_defaults(func=_cmd_check)
+    p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("simulate", help="run a scenario (default: the paper's experiment)")
     p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml|NAME", help=scenario_help)
@@ -512,7 +431,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--save", metavar="PATH", help="write the result to a .npz file (see `pegasus replay`)"
     )
-    _add_set(p)
+    add_set(p)
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("replay", help="re-render a saved result (.npz) without re-simulating")
@@ -535,13 +454,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
     p.add_argument("--json", metavar="PATH|-", help="write the rows as JSON (- = stdout)")
     p.add_argument("--plot", metavar="PNG", help="write the comparison figure to a PNG file")
-    _add_set(p)
+    add_set(p)
     p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser("synth", help="H-infinity synthesis of a scenario (gamma_min, checks)")
     p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml|NAME", help=scenario_help)
     p.add_argument("--json", metavar="PATH|-", help="write the design as JSON (- = stdout)")
-    _add_set(p)
+    add_set(p)
     p.set_defaults(func=_cmd_synth)
     from pegasus.study.cli import add_commands as _add_study_commands
 
@@ -565,7 +484,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     import warnings
 
     shown = warnings.showwarning
-    warnings.showwarning = _show_warning
+    warnings.showwarning = show_warning
     try:
         return int(args.func(args))
     except SimulationDiverged as exc:
@@ -582,12 +501,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     finally:
         warnings.showwarning = shown
-
-
-def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
-                  file: Any = None, line: str | None = None) -> None:
-    """Warnings on the command line: one ``pegasus: warning: ...`` line on stderr."""
-    print(f"pegasus: warning: {' '.join(str(message).split())}", file=file or sys.stderr)
 
 
 def _one_line(exc: BaseException) -> str:

@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pegasus.errors import PegasusError, ScenarioError, ScenarioProblems
-from pegasus.scenario_tools import did_you_mean, resolve_per_joint
+from pegasus.scenario_tools import did_you_mean, raise_problems, resolve_paths, resolve_per_joint
 
 if typing.TYPE_CHECKING:
     from pegasus.simulator import IntegratorOptions
@@ -197,7 +197,7 @@ class Scenario:
             data = tomllib.loads(p.read_text())
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise ScenarioError(f"scenario file {str(p)!r} is not valid TOML: {exc}") from None
-        return cls.from_dict(_resolve_paths(data, p.parent), source=str(p))
+        return cls.from_dict(resolve_paths(data, p.parent), source=str(p))
 
     @classmethod
     def from_toml_text(cls, text: str) -> Scenario:
@@ -238,7 +238,7 @@ class Scenario:
                     problems.append(str(exc))
         scenario = cls(**kwargs)  # a section that failed to parse keeps its (valid) defaults
         problems += scenario.problems()
-        _raise_problems(source, problems)
+        raise_problems(source, problems)
         return scenario
 
     def to_dict(self) -> dict[str, Any]:
@@ -301,7 +301,7 @@ class Scenario:
             problems += exc.problems
         except ScenarioError as exc:
             problems.append(str(exc))
-        _raise_problems(self.name, problems)
+        raise_problems(self.name, problems)
         return scenario
 
     # -------------------------------------------------------------------------- checks
@@ -312,7 +312,7 @@ class Scenario:
             ScenarioError: one problem; `ScenarioProblems` (a ScenarioError) if several,
                 each named.
         """
-        _raise_problems(self.name, self.problems())
+        raise_problems(self.name, self.problems())
 
     def problems(self) -> list[str]:
         """Every cross-field problem of the scenario (empty if it is valid)."""
@@ -503,37 +503,6 @@ def _choice(key: str, value: str, options: tuple[str, ...]) -> None:
 def _require(ok: bool, message: str) -> None:
     if not ok:
         raise ScenarioError(message)
-
-
-def _raise_problems(source: str, problems: list[str]) -> None:
-    """Raise the one problem as `ScenarioError`, several as `ScenarioProblems`."""
-    if len(problems) == 1:
-        raise ScenarioError(problems[0])
-    if problems:
-        raise ScenarioProblems(source, problems)
-
-
-def _resolve_paths(data: Any, base: Path) -> Any:
-    """Relative ``robot.urdf`` and ``robot.package_dirs`` of a file, made relative to it."""
-    robot = data.get("robot") if isinstance(data, dict) else None
-    if not isinstance(robot, dict):
-        return data
-
-    def resolve(x: Any) -> Any:
-        if not isinstance(x, str) or not x:
-            return x
-        p = Path(x).expanduser()
-        return str(p if p.is_absolute() else (base / p).resolve())
-
-    robot = dict(robot)
-    if "urdf" in robot:
-        robot["urdf"] = resolve(robot["urdf"])
-    dirs = robot.get("package_dirs")
-    if isinstance(dirs, list):
-        robot["package_dirs"] = [resolve(x) for x in dirs]
-    elif isinstance(dirs, str):
-        robot["package_dirs"] = resolve(dirs)
-    return dict(data) | {"robot": robot}
 
 
 MAX_CONTROL_SAMPLES = 1e9  # a run longer than this is a typo, not an experiment

@@ -3,6 +3,8 @@
 * `did_you_mean`: the closest valid names to a misspelt one (difflib), as a message tail.
 * `parse_overrides`: ``["controller.mu=[7, 9, 9]", "robot.model=ur5"]`` -> a dict for
   `pegasus.scenario.Scenario.replace` (each value read as a TOML value, else as a string).
+* `resolve_paths`: a scenario file's relative paths made relative to the file.
+* `raise_problems`: one problem as `ScenarioError`, several as `ScenarioProblems`.
 * `resolve_per_joint`: every per-joint list of a scenario at the robot's joint count n, or
   every length problem at once (`ScenarioProblems`). A list of one entry applies to every
   joint; a list left at its three-joint default (the Pegasus arm's) on a robot with n != 3
@@ -16,6 +18,7 @@ from __future__ import annotations
 import difflib
 import sys
 from collections.abc import Iterable, Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from pegasus.errors import ScenarioError, ScenarioProblems
@@ -125,8 +128,36 @@ def resolve_per_joint(
         else:
             problems.append(f"{key} has {len(values)} entries; the robot has {n} joints (give "
                             f"{n} values, or one for every joint)")
+    raise_problems(scenario.name, problems)
+    return out
+
+
+def raise_problems(source: str, problems: list[str]) -> None:
+    """Raise the one problem as `ScenarioError`, several as `ScenarioProblems`."""
     if len(problems) == 1:
         raise ScenarioError(problems[0])
     if problems:
-        raise ScenarioProblems(scenario.name, problems)
-    return out
+        raise ScenarioProblems(source, problems)
+
+
+def resolve_paths(data: Any, base: Path) -> Any:
+    """Relative ``robot.urdf`` and ``robot.package_dirs`` of a file, made relative to it."""
+    robot = data.get("robot") if isinstance(data, dict) else None
+    if not isinstance(robot, dict):
+        return data
+
+    def resolve(x: Any) -> Any:
+        if not isinstance(x, str) or not x:
+            return x
+        p = Path(x).expanduser()
+        return str(p if p.is_absolute() else (base / p).resolve())
+
+    robot = dict(robot)
+    if "urdf" in robot:
+        robot["urdf"] = resolve(robot["urdf"])
+    dirs = robot.get("package_dirs")
+    if isinstance(dirs, list):
+        robot["package_dirs"] = [resolve(x) for x in dirs]
+    elif isinstance(dirs, str):
+        robot["package_dirs"] = resolve(dirs)
+    return dict(data) | {"robot": robot}

@@ -25,7 +25,7 @@ from typing import Any
 
 import pinocchio as pin
 
-from pegasus.errors import AmbiguousFrame, FloatingBase, FrameNotFound, ModelWarning
+from pegasus.errors import AmbiguousFrame, FloatingBase, FrameNotFound, ModelError, ModelWarning
 
 GRIPPER_NAME = re.compile(r"finger|gripper|jaw|claw", re.IGNORECASE)
 _FLOATING = ("JointModelFreeFlyer", "JointModelPlanar")
@@ -141,3 +141,13 @@ def joints_to_lock(
             )
             names += grip
     return names
+
+
+def lock_error(locked_joints: Sequence[str], exc: Exception) -> ModelError:
+    """The typed error for Pinocchio's refusal to reduce a model (duplicate frame names)."""
+    why = " ".join(str(exc).split())
+    return ModelError(
+        f"cannot lock joints {', '.join(locked_joints)}: Pinocchio refuses ({why}); a model "
+        "with several frames of one name cannot be reduced: rename them in the URDF, or pass "
+        "lock_grippers=False and no locked_joints"
+    )

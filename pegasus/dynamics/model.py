@@ -24,7 +24,6 @@ import logging
 import math
 import os
 import sys
-import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,8 +35,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from pegasus.dynamics.continuous import ConfigurationMap, is_continuous, unsupported_joints
 from pegasus.dynamics.coordinates import CoordinateMap
-from pegasus.dynamics.joint_locking import floating_joints, joints_to_lock, resolve_frame
-from pegasus.errors import FloatingBase, ModelError, ModelFileNotFound, ModelWarning, ShapeError
+from pegasus.dynamics.joint_locking import (
+    floating_joints,
+    joints_to_lock,
+    lock_error,
+    resolve_frame,
+)
+from pegasus.dynamics.urdf_check import warn_findings
+from pegasus.errors import FloatingBase, ModelError, ModelFileNotFound, ShapeError
 
 FloatArray = NDArray[np.float64]
 
@@ -211,7 +216,7 @@ class RobotModel:
         model = _parse_urdf(text, str(p))
         locked = joints_to_lock(model, tip_frame, locked_joints, lock_grippers=lock_grippers,
                                 fixed_base=fixed_base, robot=name or model.name)
-        _warn_findings(text, p, package_dirs, locked)
+        warn_findings(text, p, package_dirs, locked)
         model = _lock(model, locked)
         return cls(
             model,
@@ -731,24 +736,6 @@ def _check_urdf_tree(root: Any, source: str) -> None:
                 _floats(el, attr, 1, f"URDF {source!r}, <inertia>")
 
 
-def _warn_findings(text: str, path: Path, package_dirs: Sequence[str], locked: list[str]) -> None:
-    """`urdf_check` findings as `ModelWarning`; unlocked mimic joints as a `ModelError`."""
-    from pegasus.dynamics.urdf_check import check_urdf_text, mimic_joints
-
-    mimic = {j: f for j, f in mimic_joints(text).items() if j not in locked}
-    if mimic:
-        j, f = next(iter(mimic.items()))
-        raise ModelError(
-            f"URDF {str(path)!r}: joint {j!r} mimics {f!r} (mimic joints: "
-            f"{', '.join(mimic)}); pegasus has no coupled joints: lock them with "
-            f"locked_joints={sorted(mimic)!r}, or make them fixed in the URDF"
-        )
-    for finding in check_urdf_text(text, source=str(path), base_dir=path.parent,
-                                   package_dirs=package_dirs):
-        if finding.kind != "mimic":
-            warnings.warn(f"URDF {str(path)!r}: {finding}", ModelWarning, stacklevel=3)
-
-
 def _lock(model: Any, locked_joints: Sequence[str]) -> Any:
     if not locked_joints:
         return model
@@ -756,7 +743,7 @@ def _lock(model: Any, locked_joints: Sequence[str]) -> Any:
     try:
         return pin.buildReducedModel(model, ids, pin.neutral(model))
     except (ValueError, RuntimeError) as exc:
-        raise _lock_error(locked_joints, exc) from None
+        raise lock_error(locked_joints, exc) from None
 
 
 def _lock_with_geometry(
@@ -767,17 +754,10 @@ def _lock_with_geometry(
     try:
         reduced, geoms = pin.buildReducedModel(model, [visual, collision], ids, q0)
     except (ValueError, RuntimeError) as exc:
-        raise _lock_error(locked_joints, exc) from None
+        raise lock_error(locked_joints, exc) from None
     return reduced, geoms[0], geoms[1]
 
 
-def _lock_error(locked_joints: Sequence[str], exc: Exception) -> ModelError:
-    why = " ".join(str(exc).split())
-    return ModelError(
-        f"cannot lock joints {', '.join(locked_joints)}: Pinocchio refuses ({why}); a model "
-        "with several frames of one name cannot be reduced: rename them in the URDF, or pass "
-        "lock_grippers=False and no locked_joints"
-    )
 
 
 def _joint_ids(model: Any, names: Sequence[str]) -> list[int]:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -26,6 +27,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from pegasus.errors import ModelError, ModelWarning
 
 #: Relative slack of the triangle inequality (URDF values are printed with ~6 digits).
 TRIANGLE_RTOL = 1e-6
@@ -221,3 +224,19 @@ def yourdfpy_findings(path: str | os.PathLike[str]) -> list[Finding] | None:
     finally:
         log.removeHandler(handler)
     return [Finding("yourdfpy", str(path), " ".join(r.split())) for r in records]
+
+
+def warn_findings(text: str, path: Path, package_dirs: Sequence[str], locked: list[str]) -> None:
+    """`urdf_check` findings as `ModelWarning`; unlocked mimic joints as a `ModelError`."""
+    mimic = {j: f for j, f in mimic_joints(text).items() if j not in locked}
+    if mimic:
+        j, f = next(iter(mimic.items()))
+        raise ModelError(
+            f"URDF {str(path)!r}: joint {j!r} mimics {f!r} (mimic joints: "
+            f"{', '.join(mimic)}); pegasus has no coupled joints: lock them with "
+            f"locked_joints={sorted(mimic)!r}, or make them fixed in the URDF"
+        )
+    for finding in check_urdf_text(text, source=str(path), base_dir=path.parent,
+                                   package_dirs=package_dirs):
+        if finding.kind != "mimic":
+            warnings.warn(f"URDF {str(path)!r}: {finding}", ModelWarning, stacklevel=3)
