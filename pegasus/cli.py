@@ -13,6 +13,13 @@ import warnings
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
+from pegasus.cli_support import (
+    add_set,
+    choices,
+    cmd_check,
+    joint_table,
+    scenario_from_args,
+)
 from pegasus.errors import PegasusError, SimulationDiverged
 
 EXIT_BAD_INPUT = 2
@@ -59,11 +66,14 @@ def _cmd_model(args: argparse.Namespace) -> int:
     elif args.urdf is not None:
         if args.tip_frame is None:
             raise PegasusError("--urdf needs --tip-frame NAME (the frame that touches the wall)")
-        robot = RobotModel.from_urdf(args.urdf, args.tip_frame)
+        robot = RobotModel.from_urdf(args.urdf, args.tip_frame, fixed_base=args.fixed_base,
+                                     lock_grippers=not args.keep_grippers)
     else:
         if args.tip_frame is None:
             raise PegasusError("--robot needs --tip-frame NAME (the frame that touches the wall)")
-        robot = RobotModel.from_example_robot_data(args.robot, args.tip_frame)
+        robot = RobotModel.from_example_robot_data(args.robot, args.tip_frame,
+                                                   fixed_base=args.fixed_base,
+                                                   lock_grippers=not args.keep_grippers)
     summary = robot.summary()
     if args.json:
         _print_json(summary, "-")
@@ -74,12 +84,7 @@ def _cmd_model(args: argparse.Namespace) -> int:
     )
     print(f"tip frame    {_clean(summary['tip_frame'])}")
     print(f"gravity      {summary['gravity_m_s2']} m/s^2")
-    print("joints       name            type                         lower [rad]  upper [rad]")
-    for j in summary["joints"]:
-        print(
-            f"             {_clean(j['name']):<15} {j['type']:<28} {j['lower']:>10.4f}  "
-            f"{j['upper']:>10.4f}"
-        )
+    print(joint_table([{**j, "name": _clean(j["name"])} for j in summary["joints"]]))
     print(
         "link masses  "
         + ", ".join(f"{k}: {v:.4g} kg" for k, v in summary["link_masses_kg"].items())
@@ -109,6 +114,8 @@ JSON_KEYS = (
     "control_rate_hz",
     "wall_time_s",
     "real_time_factor",
+    "compile_time_s",
+    "initial_contact",
     "controller",
     "mode",
     "duration_s",
@@ -118,9 +125,9 @@ JSON_KEYS = (
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from pegasus.scenario import load_scenario, run_scenario
+    from pegasus.scenario import run_scenario
 
-    scenario = load_scenario(args.scenario)
+    scenario = scenario_from_args(args)
     try:
         run = run_scenario(
             scenario, controller=args.controller, mode=args.mode, duration=args.duration
@@ -186,7 +193,11 @@ def _print_summary(m: dict[str, Any], args: argparse.Namespace) -> None:
     print(f"  joint errors over the last second {err} deg")
     if m["gamma"] is not None:
         print(f"  H-infinity gamma {m['gamma']:.6g} (gamma_min {m['gamma_min']:.6g})")
-    print(f"  wall time {m['wall_time_s']:.3g} s ({m['real_time_factor']:.3g}x real time)")
+    compiling = m.get("compile_time_s") or 0.0
+    extra = f"; numba compile and cache load {compiling:.3g} s more" if compiling >= 0.05 else ""
+    print(
+        f"  wall time {m['wall_time_s']:.3g} s ({m['real_time_factor']:.3g}x real time{extra})"
+    )
     for flag, what in (
         (args.plot, "figure"),
         (args.html, "animation"),
@@ -273,17 +284,17 @@ def _metric_settings(scenario_toml: Any) -> tuple[float, float]:
 # ----------------------------------------------------------------------------- compare
 def _cmd_compare(args: argparse.Namespace) -> int:
     from pegasus.errors import PegasusError as _Err
-    from pegasus.scenario import load_scenario, run_scenario
+    from pegasus.scenario import CONTROLLERS, MODES, run_scenario
 
-    scenario = load_scenario(args.scenario)
+    kinds = choices("--controllers", args.controllers, CONTROLLERS)
+    modes = choices("--modes", args.modes, MODES)
+    scenario = scenario_from_args(args)
     rows = []
     results = {}
-    for kind in args.controllers.split(","):
-        for mode in args.modes.split(","):
+    for kind in kinds:
+        for mode in modes:
             try:
-                run = run_scenario(
-                    scenario, controller=kind.strip(), mode=mode.strip(), duration=args.duration
-                )
+                run = run_scenario(scenario, controller=kind, mode=mode, duration=args.duration)
                 m = run.metrics
                 rows.append({k: m.get(k) for k in JSON_KEYS})
                 results[f"{kind.strip()} ({mode.strip()})"] = run.result
@@ -298,8 +309,16 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
         first = next(iter(results.values()))
         plot_result(first, args.plot, comparison=results)
+    failed = [r for r in rows if r.get("status") == "failed"]
+    status = EXIT_BAD_INPUT if failed else 0
+    if failed:
+        print(
+            f"pegasus: error: {len(failed)} of {len(rows)} runs failed: "
+            + "; ".join(f"{r['controller']} ({r['mode']}): {r['error']}" for r in failed),
+            file=sys.stderr,
+        )
     if args.json == "-":
-        return 0
+        return status
     print(
         f"scenario {_clean(scenario.name)}: final force over the last second, joint errors "
         "max |q - q_d| over the last second"
@@ -319,16 +338,16 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             f"| {r['controller']} | {r['mode']} | {r['final_force_N']:.3f} | {err} | "
             f"{r['rebounds']} | {r['contacts']} | {r['peak_force_N']:.2f} | {st} |"
         )
-    return 0
+    return status
 
 
 # ----------------------------------------------------------------------------- synth
 def _cmd_synth(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from pegasus.scenario import build, load_scenario
+    from pegasus.scenario import build
 
-    scenario = load_scenario(args.scenario)
+    scenario = scenario_from_args(args)
     setup = build(scenario, controller="smc-hinf")
     syn = setup.synthesis
     gains = setup.controller.gains
@@ -376,19 +395,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", metavar="NAME", help="an example-robot-data robot, e.g. ur5")
     p.add_argument("--tip-frame", metavar="NAME", help="the frame that touches the wall")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.add_argument("--fixed-base", action="store_true", help="bolt a floating base down")
+    p.add_argument(
+        "--keep-grippers", action="store_true", help="do not lock the gripper joints"
+    )
     p.set_defaults(func=_cmd_model)
 
-    p = sub.add_parser("simulate", help="run a scenario (default: the paper's experiment)")
-    p.add_argument(
-        "scenario",
-        nargs="?",
-        metavar="SCENARIO.toml",
-        help="scenario file (default: the bundled paper scenario)",
+    from pegasus.scenario import CONTROLLERS, MODES, bundled_scenarios
+
+    names = ", ".join(bundled_scenarios())
+    scenario_help = (
+        f"a scenario file, or a bundled scenario: {names} (default: paper, the paper's "
+        "experiment)"
     )
-    p.add_argument("--controller", choices=["smc-hinf", "smc", "computed-torque", "pd"])
+    p = sub.add_parser("check", help="check a URDF (inertias, limits, mimic joints, meshes)")
+    p.add_argument("urdf", metavar="URDF", help="the URDF file")
+    p.add_argument("--tip-frame", metavar="NAME", help="also load it with this tip frame")
+    p.add_argument(
+        "--package-dir", action="append", metavar="DIR", help="where package:// meshes live"
+    )
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("simulate", help="run a scenario (default: the paper's experiment)")
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml|NAME", help=scenario_help)
+    p.add_argument(
+        "--controller",
+        choices=CONTROLLERS,
+        help=f"the control law: {', '.join(CONTROLLERS)} (default: the scenario's)",
+    )
     p.add_argument(
         "--mode",
-        choices=["output", "full"],
+        choices=MODES,
         help="output: only q measured (the rig); full: true velocity and friction",
     )
     p.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
@@ -398,6 +435,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--save", metavar="PATH", help="write the result to a .npz file (see `pegasus replay`)"
     )
+    add_set(p)
     p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("replay", help="re-render a saved result (.npz) without re-simulating")
@@ -408,21 +446,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_replay)
 
     p = sub.add_parser("compare", help="run every controller and mode on a scenario: table")
-    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml")
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml|NAME", help=scenario_help)
     p.add_argument(
         "--controllers",
-        default="smc-hinf,smc,computed-torque,pd",
-        help="comma-separated controllers",
+        default=",".join(CONTROLLERS),
+        help=f"comma-separated controllers among {', '.join(CONTROLLERS)} (default: all)",
     )
-    p.add_argument("--modes", default="output,full", help="comma-separated modes")
+    p.add_argument(
+        "--modes", default=",".join(MODES), help=f"comma-separated modes among {', '.join(MODES)}"
+    )
     p.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
     p.add_argument("--json", metavar="PATH|-", help="write the rows as JSON (- = stdout)")
     p.add_argument("--plot", metavar="PNG", help="write the comparison figure to a PNG file")
+    add_set(p)
     p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser("synth", help="H-infinity synthesis of a scenario (gamma_min, checks)")
-    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml")
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml|NAME", help=scenario_help)
     p.add_argument("--json", metavar="PATH|-", help="write the design as JSON (- = stdout)")
+    add_set(p)
     p.set_defaults(func=_cmd_synth)
     from pegasus.study.cli import add_commands as _add_study_commands
 

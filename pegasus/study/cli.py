@@ -45,6 +45,13 @@ def add_commands(subparsers: Any) -> None:
         action="store_true",
         help="allow more than 4 local workers per core",
     )
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a field of the base scenario, e.g. --set wall.stiffness_N_m=3e4; "
+        "repeatable",
+    )
     p.set_defaults(func=cmd_sweep)
 
     p = subparsers.add_parser(
@@ -72,6 +79,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     check_workers(args.workers, args.oversubscribe)
     spec = load_sweep_spec(args.spec)
+    if args.set:
+        import dataclasses
+
+        from pegasus.scenario_tools import parse_overrides
+
+        spec = dataclasses.replace(spec, base=spec.base.replace(**parse_overrides(args.set)))
+        spec.validate_points()
     res = run_sweep(
         spec,
         args.out,

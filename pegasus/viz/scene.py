@@ -231,7 +231,8 @@ class ResultViewer:
         rows = np.unique(np.linspace(0, len(res.t) - 1, samples).astype(int))
         cm = res.robot.coordinates
         qs = [np.asarray(cm.to_urdf(res.q[i]), dtype=float) for i in rows]
-        qs = [q for q in qs if np.all(np.isfinite(q))]
+        # continuous joints: Pinocchio's (cos, sin) configuration
+        qs = [res.robot.configuration.to_pin(q) for q in qs if np.all(np.isfinite(q))]
         pts = [robot_points(res.robot.model, self.visual_model, qs),
                tip[np.all(np.isfinite(tip), axis=1)]]
         wall = res.wall
@@ -346,7 +347,8 @@ class ResultViewer:
         if target is not None:
             self.viz.viewer = target
         try:
-            self.viz.display(np.asarray(q_urdf, dtype=float))
+            # continuous joints: Pinocchio's (cos, sin) configuration
+            self.viz.display(self.result.robot.configuration.to_pin(np.asarray(q_urdf, float)))
             wall = self.result.wall
             if wall is not None:
                 poses = marker_poses(
