@@ -196,8 +196,11 @@ def _real(x: object) -> bool:
 def _check_limits(robot: RobotModel, q0: FloatArray) -> None:
     """q0 inside the URDF joint limits (1e-9 rad or m of slack), or a `ParameterError`."""
     qu = np.asarray(robot.to_urdf_coordinates(q0))
-    lo = np.asarray(robot.model.lowerPositionLimit)[: robot.n]
-    hi = np.asarray(robot.model.upperPositionLimit)[: robot.n]
+    # Pinocchio's limits are per configuration entry (nq); a continuous joint has none
+    cfg = robot.configuration
+    lo, hi = np.full(robot.n, -np.inf), np.full(robot.n, np.inf)
+    lo[cfg.simple_v] = np.asarray(robot.model.lowerPositionLimit)[cfg.simple_q]
+    hi[cfg.simple_v] = np.asarray(robot.model.upperPositionLimit)[cfg.simple_q]
     bad = [i for i in range(robot.n) if lo[i] < hi[i] and not lo[i] - 1e-9 <= qu[i] <= hi[i] + 1e-9]
     if bad:
         i = bad[0]

@@ -46,7 +46,7 @@ def test_simulate_help_lists_scenarios_and_controllers(capsys):
     with contextlib.redirect_stdout(out), pytest.raises(SystemExit):
         main(["simulate", "--help"])
     text = " ".join(out.getvalue().split())
-    assert "bundled scenario: panda, paper, ur5" in text
+    assert "bundled scenario: panda, paper, paper-sign, ur5" in text
     assert "smc-hinf, smc, computed-torque, pd" in text
     out = io.StringIO()
     with contextlib.redirect_stdout(out), pytest.raises(SystemExit):

@@ -105,7 +105,8 @@ def test_readme_has_the_blocks_this_test_knows():
 def _api_block_claims(scope: dict, folder: Path) -> None:
     """The API block: the paper's run (its table's figures), its figure and animation."""
     assert scope["run"].metrics["rebounds"] == 0
-    assert abs(scope["run"].metrics["final_force_N"] - 25.0) < 0.05  # the README's table
+    # the README's table (25.062 N), inside the 1 % force target
+    assert abs(scope["run"].metrics["final_force_N"] - 25.062) < 1e-3
     assert (folder / "fig.png").stat().st_size > 0
     assert (folder / "a.html").stat().st_size > 0
 
@@ -146,7 +147,7 @@ def test_own_robot_block_with_the_ur5(tmp_path):
 
 
 def _bash_commands() -> list[str]:
-    (block,) = _blocks("bash")
+    block = _section_block("Quickstart")
     cmds = []
     for line in block.splitlines():
         cmds += [c.strip() for c in line.split("&&") if c.strip()]
@@ -158,7 +159,7 @@ _INSTALL = ("pip install", "python3 -m venv", ". .venv/bin/activate", "python -m
 
 def test_quickstart_test_command_is_what_ci_runs():
     """The README's second line is the line `.ci/run` executes after making its venv."""
-    (block,) = _blocks("bash")
+    block = _section_block("Quickstart")
     test_line = block.strip().splitlines()[1].strip()
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
     assert test_line in [ln.strip() for ln in ci]
