@@ -67,14 +67,29 @@ def test_each_problem_is_found_and_named():
 
 
 def test_findings_are_warnings_on_load(tmp_path):
-    """Loading the bad arm works (Pinocchio accepts it) with one ModelWarning per finding."""
+    """Inverted limits are a ModelError naming the joint and both fixes; with that joint
+    locked the bad arm loads (Pinocchio accepts it) with one ModelWarning per other finding."""
     p = tmp_path / "bad.urdf"
     p.write_text(_bad_arm())
-    with pytest.warns(ModelWarning) as rec:
+    with pytest.raises(ModelError, match=r"'shoulder' has inverted limits.*locked_joints=\['shoulder'\]"):
         pegasus.RobotModel.from_urdf(p, "tool")
+    with pytest.warns(ModelWarning) as rec:
+        pegasus.RobotModel.from_urdf(p, "tool", locked_joints=["shoulder"])
     text = " ".join(str(w.message) for w in rec)
-    for what in ("triangle inequality", "inverted limits", "mass 0 kg", "meshes/tool.stl"):
+    for what in ("triangle inequality", "mass 0 kg", "meshes/tool.stl"):
         assert what in text
+
+
+def test_equal_limits_are_an_error(tmp_path):
+    """lower == upper: the joint cannot move, so controlling it is an error, not a warning."""
+    p = tmp_path / "equal.urdf"
+    text = _bad_arm()
+    import re as _re
+    text = _re.sub(r'(<joint name="shoulder".*?<limit[^>]*lower=")([^"]*)("[^>]*upper=")([^"]*)"',
+                   r'\g<1>0.5\g<3>0.5"', text, count=1, flags=_re.S)
+    p.write_text(text)
+    with pytest.raises(ModelError, match="equal limits"):
+        pegasus.RobotModel.from_urdf(p, "tool")
 
 
 def test_mimic_joint_is_an_error_unless_locked(tmp_path):

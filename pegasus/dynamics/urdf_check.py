@@ -227,7 +227,9 @@ def yourdfpy_findings(path: str | os.PathLike[str]) -> list[Finding] | None:
 
 
 def warn_findings(text: str, path: Path, package_dirs: Sequence[str], locked: list[str]) -> None:
-    """`urdf_check` findings as `ModelWarning`; unlocked mimic joints as a `ModelError`."""
+    """`urdf_check` findings as `ModelWarning`; unlocked mimic joints and joints with equal or
+    inverted limits as a `ModelError`.
+    """
     mimic = {j: f for j, f in mimic_joints(text).items() if j not in locked}
     if mimic:
         j, f = next(iter(mimic.items()))
@@ -236,7 +238,15 @@ def warn_findings(text: str, path: Path, package_dirs: Sequence[str], locked: li
             f"{', '.join(mimic)}); pegasus has no coupled joints: lock them with "
             f"locked_joints={sorted(mimic)!r}, or make them fixed in the URDF"
         )
-    for finding in check_urdf_text(text, source=str(path), base_dir=path.parent,
-                                   package_dirs=package_dirs):
-        if finding.kind != "mimic":
+    findings = check_urdf_text(text, source=str(path), base_dir=path.parent,
+                               package_dirs=package_dirs)
+    # a joint that cannot move (equal or inverted limits) would be controlled as if it could
+    frozen = [f for f in findings if f.kind == "limits" and f.element not in locked]
+    if frozen:
+        names = sorted(f.element for f in frozen)
+        raise ModelError(
+            f"URDF {str(path)!r}: {frozen[0]}; or lock it with locked_joints={names!r}"
+        )
+    for finding in findings:
+        if finding.kind not in ("mimic", "limits"):
             warnings.warn(f"URDF {str(path)!r}: {finding}", ModelWarning, stacklevel=3)
