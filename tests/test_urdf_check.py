@@ -71,7 +71,8 @@ def test_findings_are_warnings_on_load(tmp_path):
     locked the bad arm loads (Pinocchio accepts it) with one ModelWarning per other finding."""
     p = tmp_path / "bad.urdf"
     p.write_text(_bad_arm())
-    with pytest.raises(ModelError, match=r"'shoulder' has inverted limits.*locked_joints=\['shoulder'\]"):
+    fixes = r"'shoulder' has inverted limits.*locked_joints=\['shoulder'\]"
+    with pytest.raises(ModelError, match=fixes):
         pegasus.RobotModel.from_urdf(p, "tool")
     with pytest.warns(ModelWarning) as rec:
         pegasus.RobotModel.from_urdf(p, "tool", locked_joints=["shoulder"])

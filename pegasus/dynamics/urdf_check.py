@@ -227,8 +227,10 @@ def yourdfpy_findings(path: str | os.PathLike[str]) -> list[Finding] | None:
 
 
 def warn_findings(text: str, path: Path, package_dirs: Sequence[str], locked: list[str]) -> None:
-    """`urdf_check` findings as `ModelWarning`; unlocked mimic joints and joints with equal or
-    inverted limits as a `ModelError`.
+    """Raise or warn on load: `ModelError` for mimic or immovable joints, else `ModelWarning`.
+
+    Unlocked mimic joints and joints with equal or inverted limits are a `ModelError`; every
+    other finding of `check_urdf_text` is a `ModelWarning`.
     """
     mimic = {j: f for j, f in mimic_joints(text).items() if j not in locked}
     if mimic:
