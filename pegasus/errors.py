@@ -133,3 +133,19 @@ class PegasusWarning(UserWarning):
 
 class CacheWarning(PegasusWarning):
     """The code cache was refused (not private to the user) or a corrupted entry was rebuilt."""
+
+
+class SensorError(ParameterError):
+    """A sensor model's parameter is invalid; ``key`` names it (its scenario file key).
+
+    The message says what is wrong and how to fix it, e.g. a negative noise std or a
+    low-pass cut-off at or above the control loop's Nyquist rate.
+    """
+
+    def __init__(self, key: str, message: str) -> None:
+        self.key = key
+        super().__init__(f"{key}: {message}")
+
+
+class StudyError(ParameterError):
+    """A study's grid (controllers, wall errors, stiffnesses, durations) is invalid."""
