@@ -224,8 +224,7 @@ class DiscreteLowpass:
         if self.cutoff_hz is None:
             return np.ones(f.shape, dtype=np.complex128)
         zinv = np.exp(-2j * np.pi * f * self.sample_time_s)
-        h: NDArray[np.complex128] = (1.0 - self.a) * zinv / (1.0 - self.a * zinv)
-        return h
+        return np.asarray((1.0 - self.a) * zinv / (1.0 - self.a * zinv), dtype=np.complex128)
 
     def bandwidth_hz(self) -> float | None:
         """The -3 dB frequency of the sampled filter [Hz] (near f_c when f_c << the rate).

@@ -1,4 +1,4 @@
-"""The ``sweep``, ``tune``, ``heatmap`` and ``rebounds`` subcommands of the ``pegasus`` command.
+"""The ``sweep``, ``tune``, ``heatmap``, ``rebounds`` and ``robustness`` commands of ``pegasus``.
 
 `add_commands` registers them on the main parser's subparsers; each command function takes the
 parsed namespace and returns an exit status. Errors are `pegasus.errors` types, which the main
@@ -18,7 +18,7 @@ from pegasus.errors import ParameterError, PegasusError
 
 
 def add_commands(subparsers: Any) -> None:
-    """Register ``sweep``, ``tune``, ``heatmap`` and ``rebounds`` on argparse subparsers."""
+    """Register ``sweep``, ``tune``, ``heatmap``, ``rebounds`` and ``robustness``."""
     p = subparsers.add_parser(
         "sweep", help="run a parameter sweep (grid or random) of a scenario: CSV table"
     )
@@ -71,6 +71,7 @@ def add_commands(subparsers: Any) -> None:
     p.add_argument("--out", required=True, metavar="PNG", help="image file to write")
     p.set_defaults(func=cmd_heatmap)
     add_rebounds_command(subparsers)
+    add_robustness_command(subparsers)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -333,4 +334,65 @@ def cmd_rebounds(args: argparse.Namespace) -> int:
     print(summary_markdown(res.summary))
     fig = f" and {res.figure}" if res.figure else ""
     print(f"{len(res.rows)} runs ({res.failed} failed) -> {res.csv}{fig}")
+    return 0
+
+
+def add_robustness_command(subparsers: Any) -> None:
+    """Register ``robustness`` (a wrong wall model, `pegasus.study.robustness`)."""
+    p = subparsers.add_parser(
+        "robustness",
+        help="every controller with a wrong wall model (offset, stiffness): force error table",
+    )
+    p.add_argument("scenario", nargs="?", metavar="SCENARIO.toml|NAME",
+                   help="base scenario (default: the paper's)")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="directory for robustness.csv, robustness.md and the per-error tables")
+    p.add_argument("--controllers", metavar="LIST", help="default: every controller")
+    p.add_argument("--modes", metavar="LIST", help="default: output")
+    p.add_argument("--stiffness", metavar="LIST", help="true wall k [N/m], default: 1e3,1e4")
+    p.add_argument("--offsets", metavar="LIST",
+                   help="model wall offsets [m] (> 0: the wall is nearer than the model), "
+                   "default: -5e-3,-1e-3,1e-3,5e-3")
+    p.add_argument("--scales", metavar="LIST",
+                   help="model stiffness / true stiffness, default: 0.5,2")
+    p.add_argument("--duration", type=float, metavar="S",
+                   help="per run [s], default: the scenario's (10 s for the paper)")
+    p.add_argument("--workers", type=int, metavar="N", help="local worker processes")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler")
+    p.add_argument("--resume", action="store_true", help="keep finished runs, run the rest")
+    p.add_argument("--overwrite", action="store_true", help="replace existing tables")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_robustness)
+
+
+def cmd_robustness(args: argparse.Namespace) -> int:
+    """``pegasus robustness``."""
+    from pegasus.scenario import load_scenario
+    from pegasus.study.robustness import grid_from_options, run_robustness, summary_markdown
+
+    grid = grid_from_options(
+        controllers=_names(args.controllers),
+        modes=_names(args.modes),
+        stiffness_N_m=_floats(args.stiffness, "--stiffness"),
+        wall_offsets_m=_floats(args.offsets, "--offsets"),
+        stiffness_scales=_floats(args.scales, "--scales"),
+        duration_s=args.duration,
+    )
+    res = run_robustness(
+        load_scenario(args.scenario),
+        args.out,
+        grid,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        resume=args.resume,
+        overwrite=args.overwrite,
+        progress=False if args.no_progress else None,
+    )
+    print(summary_markdown(res.rows))
+    print(f"{len(res.rows)} runs ({res.failed} failed) -> {res.csv} and {res.markdown}")
+    if res.rows and res.failed == len(res.rows):
+        raise PegasusError(
+            f"every run of the study failed (first: {res.rows[0].get('error', '')}); "
+            f"{res.csv} holds the error of each run"
+        )
     return 0
