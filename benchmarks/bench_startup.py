@@ -58,8 +58,8 @@ def _cold() -> None:
 
 def main() -> None:
     import pegasus
-    from pegasus.control import hinf
     from pegasus.control.hinf import hinf_synthesis, reduced_design_model
+    from pegasus.control.hinf import riccati as hinf_riccati
     from pegasus.control.reference import pegasus_desired_configuration
     from pegasus.control.sliding_mode import SlidingModeGains
 
@@ -70,7 +70,7 @@ def main() -> None:
     plant = reduced_design_model(g.nu, g.mu, np.linalg.inv(r.mass_matrix(qd)), 100.0)
     ts, hits = [], []
     for _ in range(5):
-        hinf._GAMMA_MIN_CACHE.clear()  # a new design: the whole bisection
+        hinf_riccati._GAMMA_MIN_CACHE.clear()  # a new design: the whole bisection
         t = time.perf_counter()
         hinf_synthesis(plant)
         ts.append(time.perf_counter() - t)

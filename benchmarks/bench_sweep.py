@@ -23,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from pegasus.control import hinf
+from pegasus.control.hinf import riccati as hinf_riccati
 from pegasus.study.sweep import SweepSpec, run_sweep
 
 SPEC_TOML = """[sweep]
@@ -63,7 +63,7 @@ def once(sp: SweepSpec, workers: int, tmp: Path) -> float:
     out = tmp / f"sweep-{workers}-{time.monotonic_ns()}.csv"
     # forget the designs of the previous repeat (the same seeded spec): each sweep pays its
     # syntheses, as a new sweep in a new process would
-    hinf._GAMMA_MIN_CACHE.clear()
+    hinf_riccati._GAMMA_MIN_CACHE.clear()
     t0 = time.perf_counter()
     res = run_sweep(sp, out, workers=workers, progress=False, parquet=False)
     wall = time.perf_counter() - t0

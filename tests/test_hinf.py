@@ -421,13 +421,14 @@ def test_gamma_min_is_remembered_per_plant_value(monkeypatch):
     """A second synthesis of an equal plant (a new object) repeats no bisection and gives
     the identical result; a different plant is bisected afresh."""
     from pegasus.control import hinf as H
+    from pegasus.control.hinf import riccati
 
     minv = np.diag([50.0, 80.0, 120.0])
     first = H.hinf_synthesis(H.reduced_design_model([9.0, 16.0, 16.0], [7.0, 9.0, 9.0], minv,
                                                     100.0))
     calls = []
-    real = H._feasible
-    monkeypatch.setattr(H, "_feasible", lambda p, g: calls.append(g) or real(p, g))
+    real = riccati._feasible
+    monkeypatch.setattr(riccati, "_feasible", lambda p, g: calls.append(g) or real(p, g))
     again = H.hinf_synthesis(H.reduced_design_model([9.0, 16.0, 16.0], [7.0, 9.0, 9.0],
                                                     minv.copy(), 100.0))
     assert calls == [] and again.gamma_min == first.gamma_min and again.gamma == first.gamma
