@@ -506,15 +506,16 @@ def test_unexpected_exception_is_one_error_row_with_a_logged_traceback(tmp_path,
     """8: a bug in one run (an untyped exception) becomes that run's error row, its
     traceback goes to <out>.errors.log, and the other runs go on."""
     import pegasus.study.sweep as sw
+    from pegasus.study.sweep import runner
 
-    real = sw.evaluate
+    real = runner.evaluate
 
     def flaky(scenario, **kw):
         if scenario.controller.beta[0] == 1.0:
             raise ZeroDivisionError("planted bug")
         return real(scenario, **kw)
 
-    monkeypatch.setattr(sw, "evaluate", flaky)
+    monkeypatch.setattr(runner, "evaluate", flaky)
     out = tmp_path / "r.csv"
     res = sw.run_sweep(_spec({"controller.beta": [0.5, 1.0, 2.0]}), out, workers=1,
                        progress=False)
@@ -951,6 +952,7 @@ def test_fresh_sweep_starts_without_building_every_point(tmp_path, monkeypatch):
     import time
 
     import pegasus.study.sweep as sw
+    from pegasus.study.sweep import runner
 
     calls = []
 
@@ -960,7 +962,7 @@ def test_fresh_sweep_starts_without_building_every_point(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return {"run": task["index"], "run_id": task["run_id"], "status": "ok", "error": ""}
 
-    monkeypatch.setattr(sw, "run_point", fake)
+    monkeypatch.setattr(runner, "run_point", fake)
     spec = _spec({"controller.beta": {"low": 0.5, "high": 2.0, "num": 500},
                   "wall.stiffness_N_m": {"low": 1e3, "high": 2e3, "num": 500}})
     t = time.perf_counter()

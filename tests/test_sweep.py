@@ -163,11 +163,11 @@ def test_resume_reruns_only_missing_rows_and_table_is_reproducible(tmp_path, mon
     out.write_text("".join(lines[:2] + lines[3:]))  # delete run 1
     with pytest.raises(SpecError, match="--resume"):
         run_sweep(spec, out, workers=1)
-    import pegasus.study.sweep as sw
+    from pegasus.study.sweep import runner
 
     ran = []
-    real = sw.run_point
-    monkeypatch.setattr(sw, "run_point", lambda t: ran.append(t["index"]) or real(t))
+    real = runner.run_point
+    monkeypatch.setattr(runner, "run_point", lambda t: ran.append(t["index"]) or real(t))
     res = run_sweep(spec, out, workers=1, resume=True, progress=False)
     assert ran == [1] and res.skipped == 2 and res.ran == 1
     assert out.read_bytes() == full  # same spec, same table, byte for byte

@@ -59,16 +59,14 @@ import numpy as np
 
 from pegasus.errors import HinfInfeasible, PegasusError, SimulationDiverged
 from pegasus.scenario import Scenario
-from pegasus.study.sweep import (
-    SpecError,
+from pegasus.study.sweep import SpecError, evaluate, make_executor
+from pegasus.study.sweep.executors import _map
+from pegasus.study.sweep.spec import (
     _load_base,
-    _map,
     _only_keys,
     _parse_overrides,
     _read_toml,
     _run_options,
-    evaluate,
-    make_executor,
 )
 
 GAINS = ("lambda", "mu", "nu", "beta")
