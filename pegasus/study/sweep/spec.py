@@ -53,7 +53,7 @@ def scenario_fields() -> dict[str, Any]:
     """Every settable scenario field, ``"section.key"`` -> its type hint (file names)."""
     import typing
 
-    from pegasus.scenario import _section_types, _toml_key
+    from pegasus.scenario.sections import _section_types, _toml_key
 
     out: dict[str, Any] = {"name": str, "description": str}
     for sec, cls in _section_types().items():

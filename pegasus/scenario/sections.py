@@ -1,0 +1,184 @@
+"""The sections of a scenario file, one frozen dataclass per TOML table.
+
+``[simulation]``, ``[robot]``, ``[wall]``, ``[initial]``, ``[reference]``, ``[friction]``,
+``[controller]``, ``[hinf]`` and ``[disturbances]``; each field is a key of the file (its unit
+in the name; angles in degrees in the file, radians inside once parsed).
+"""
+
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+if sys.version_info >= (3, 11):
+    pass
+else:  # pragma: no cover
+    pass
+
+FloatArray = NDArray[np.float64]
+
+__all__ = [
+    "CONTROLLERS",
+    "MODES",
+    "SimulationSpec",
+    "RobotSpec",
+    "WallSpec",
+    "InitialSpec",
+    "ReferenceSpec",
+    "FrictionSpec",
+    "ControllerSpec",
+    "HinfSpec",
+    "DisturbanceSpec",
+]
+
+
+CONTROLLERS = ("smc-hinf", "smc", "computed-torque", "pd")
+MODES = ("output", "full")
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    """[simulation]: horizon, control rate, integrator tolerances, metric window."""
+
+    duration_s: float = 10.0
+    control_rate_hz: float = 1000.0
+    rtol: float = 1e-8
+    atol: float = 1e-10
+    metrics_window_s: float = 1.0
+    settling_band_N: float = 0.5
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """[robot]: "pegasus", an example-robot-data name, or "urdf" with a path."""
+
+    model: str = "pegasus"
+    urdf: str | None = None
+    tip_frame: str | None = None
+    package_dirs: tuple[str, ...] = ()
+    locked_joints: tuple[str, ...] = ()
+    lock_grippers: bool = True
+    fixed_base: bool = False
+
+
+@dataclass(frozen=True)
+class WallSpec:
+    """[wall]: the paper's plane x = x0_m, or a general plane point_m/normal."""
+
+    stiffness_N_m: float = 1000.0
+    damping_N_s_m: float = 0.0
+    x0_m: float | None = 0.45
+    point_m: tuple[float, ...] | None = None
+    normal: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class InitialSpec:
+    """[initial]: joint positions and velocities at t = 0 (degrees at the edge)."""
+
+    q_deg: tuple[float, ...] = (22.5, 45.0, 45.0)
+    v_deg_s: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class ReferenceSpec:
+    """[reference]: the desired force and how q_d is found.
+
+    q_d comes from eq (9) for the Pegasus, from inverse kinematics for other robots (the tip
+    pressed F_d / k into the wall at contact_point_m, by default the projection of the
+    initial tip position), or is given directly as q_d_deg.
+    """
+
+    force_N: float = 25.0
+    q_d1_deg: float = 0.0
+    q_d3_deg: float = 0.0
+    q_d_deg: tuple[float, ...] | None = None
+    contact_point_m: tuple[float, ...] | None = None
+    posture_weight: float = 1e-4
+    allow_initial_contact: bool = False
+
+
+@dataclass(frozen=True)
+class FrictionSpec:
+    """[friction]: Dahl + viscous per joint (eqs 2-5), or enabled = false."""
+
+    enabled: bool = True
+    sigma0: tuple[float, ...] = (0.05, 0.05, 0.02)
+    sigma1: tuple[float, ...] = (10.0, 10.0, 5.0)
+    coulomb: tuple[float, ...] = (0.1, 0.1, 0.05)
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """[controller]: which law, which mode, its gains, and its model of the wall.
+
+    ``model_stiffness_scale`` and ``model_wall_offset_m`` make the controller's wall model
+    wrong (k_model = scale k, plane moved by the offset along -n, into the wall): the set
+    point q_d and the feed-forward -tau_c use the model, the plant uses the true wall.
+    """
+
+    kind: str = "smc-hinf"
+    mode: str = "output"
+    lambda_: tuple[float, ...] = (40.0, 30.0, 30.0)
+    mu: tuple[float, ...] = (7.0, 9.0, 9.0)
+    nu: tuple[float, ...] = (9.0, 16.0, 16.0)
+    beta: tuple[float, ...] = (1.0, 1.0, 1.0)
+    beta_mode: str = "torque"
+    switching: str = "sign"
+    boundary_layer: tuple[float, ...] = (0.0,)
+    printed_law: bool = False
+    contact_feedforward: str = "jacobian"
+    velocity_bandwidth_rad_s: float = 300.0
+    pd_kp: tuple[float, ...] = (20.0, 20.0, 20.0)
+    pd_kd: tuple[float, ...] = (1.24, 1.23, 0.54)
+    ct_kp: tuple[float, ...] = (289.0, 286.0, 286.0)
+    ct_kd: tuple[float, ...] = (47.0, 39.0, 39.0)
+    model_stiffness_scale: float = 1.0
+    model_wall_offset_m: float = 0.0
+
+
+@dataclass(frozen=True)
+class HinfSpec:
+    """[hinf]: the H-infinity design of eqs (31)-(36) on the (x2, x3) model (E32)."""
+
+    rho: float = 100.0
+    gamma: float | None = None
+    gamma_factor: float = 1.2
+    epsilon: float = 0.0
+    g1: str = "linear"
+    xi0: str = "zero"
+
+
+@dataclass(frozen=True)
+class DisturbanceSpec:
+    """[disturbances]: w1 torque sinusoids (Table 2), w0 sensor noise, w2 friction error."""
+
+    w1_amplitude_N_m: tuple[float, ...] = (0.1, 0.1, 0.1)
+    w1_omega_rad_s: float = 1.0
+    w1_phase_deg: tuple[float, ...] = (0.0, 90.0, 90.0)
+    w0_std_rad: float = 0.0
+    w0_seed: int = 0
+    w2_amplitude_N_m_s: tuple[float, ...] = (0.0,)
+    w2_omega_rad_s: float = 1.0
+
+
+def _section_types() -> dict[str, type]:
+    return {
+        "simulation": SimulationSpec,
+        "robot": RobotSpec,
+        "wall": WallSpec,
+        "initial": InitialSpec,
+        "reference": ReferenceSpec,
+        "friction": FrictionSpec,
+        "controller": ControllerSpec,
+        "hinf": HinfSpec,
+        "disturbances": DisturbanceSpec,
+    }
+
+
+def _toml_key(field_name: str) -> str:
+    return field_name.rstrip("_")
