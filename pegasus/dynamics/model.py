@@ -18,14 +18,10 @@ Joints are revolute, prismatic or continuous (one angle each in pegasus's state,
 
 from __future__ import annotations
 
-import contextlib
-import functools
-import logging
 import math
 import os
-import sys
 import threading
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,63 +35,33 @@ from pegasus.dynamics.coordinates import CoordinateMap
 from pegasus.dynamics.joint_locking import (
     floating_joints,
     joints_to_lock,
-    lock_error,
     resolve_frame,
 )
+from pegasus.dynamics.model_checks import check_dynamics, check_inertias
 from pegasus.dynamics.urdf_check import warn_findings
+from pegasus.dynamics.urdf_load import _lock, _lock_with_geometry, _parse_urdf
+from pegasus.dynamics.vectors import _strict_lower, as_vector
 from pegasus.errors import (
     FloatingBase,
     ModelError,
     ModelFileNotFound,
     ParameterError,
-    ShapeError,
 )
 
 FloatArray = NDArray[np.float64]
 
+__all__ = [
+    "STANDARD_GRAVITY",
+    "JointInfo",
+    "RobotModel",
+    "as_vector",
+]
+
+
 STANDARD_GRAVITY = 9.80665  # [m/s^2], also Table 1's g
 
-# Sanity bounds of URDF values (SI): far beyond any arm, below where dynamics overflow.
-_MAX_MASS = 1e6  # [kg]
-_MAX_INERTIA = 1e6  # [kg m^2]
-_MAX_LENGTH = 1e3  # [m], offsets of joints and centres of mass
-_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-logger = logging.getLogger(__name__)
-logger.addHandler(logging.NullHandler())
-
-
-def as_vector(name: str, x: ArrayLike, n: int) -> FloatArray:
-    """Return ``x`` as a finite float vector of shape (n,), or raise `ShapeError`."""
-    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,):
-        # one dot product tests finiteness (a huge finite x overflows and takes the full test)
-        if math.isfinite(float(x @ x)):
-            return x
-    try:
-        raw = np.asarray(x)
-        if raw.dtype.kind not in "iuf":  # complex, strings, booleans, objects: no silent cast
-            raise TypeError(f"got an array of {raw.dtype}")
-        arr = np.asarray(raw, dtype=float)
-    except (TypeError, ValueError, RecursionError, OverflowError) as exc:
-        msg = " ".join(str(exc).split())[:200]
-        raise ShapeError(f"{name} must be real numbers with shape ({n},): {msg}") from None
-    if arr.shape != (n,):
-        if arr.size == n and arr.ndim <= 2:
-            arr = arr.reshape(n)
-        else:
-            raise ShapeError(f"{name} must have shape ({n},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ShapeError(f"{name} has non-finite entries {arr.tolist()}; pass finite values")
-    return arr
-
-
-@functools.cache
-def _strict_lower(n: int) -> NDArray[np.bool_]:
-    """Mask of the strictly lower triangle of an (n, n) matrix (read-only)."""
-    mask = np.tril(np.ones((n, n), dtype=bool), -1)
-    mask.setflags(write=False)
-    return mask
 
 
 @dataclass(frozen=True)
@@ -173,8 +139,8 @@ class RobotModel:
         self.collision_model = collision_model
         self.urdf_path = urdf_path
         self.package_dirs = tuple(package_dirs)
-        self._check_inertias()
-        self._check_dynamics()
+        check_inertias(self.model)
+        check_dynamics(self.model, self.data, self.n)
         self.tip_frame = tip_frame
         self.tip_frame_id = self._frame_id(tip_frame)
 
@@ -553,260 +519,9 @@ class RobotModel:
     def _frame_id(self, name: str) -> int:
         return resolve_frame(self.model, name)
 
-    def _check_inertias(self) -> None:
-        for j in range(1, self.model.njoints):
-            inertia = self.model.inertias[j]
-            m = float(inertia.mass)
-            Ic = np.array(inertia.inertia)
-            link = self.model.names[j]
-            if not np.isfinite(m) or m < 0:
-                raise ModelError(f"body of joint {link!r} has mass {m}; masses must be >= 0")
-            if not np.all(np.isfinite(Ic)):
-                raise ModelError(f"body of joint {link!r} has a non-finite inertia tensor")
-            if not (0.0 <= m <= _MAX_MASS and np.abs(Ic).max() <= _MAX_INERTIA):
-                raise ModelError(
-                    f"body of joint {link!r} has mass {m:.6g} kg and largest inertia entry "
-                    f"{np.abs(Ic).max():.6g} kg m^2; values above {_MAX_MASS:g} kg or "
-                    f"{_MAX_INERTIA:g} kg m^2 are not a robot arm: check the units"
-                )
-            eig = np.linalg.eigvalsh(0.5 * (Ic + Ic.T))
-            if eig.min() < -1e-12 * max(1.0, abs(eig).max()):
-                raise ModelError(
-                    f"body of joint {link!r} has an inertia tensor that is not positive "
-                    f"semidefinite (eigenvalues {eig.tolist()}); fix its <inertia> tag"
-                )
-
-    def _check_dynamics(self) -> None:
-        """Finite placements, and a finite positive definite M at the neutral configuration.
-
-        A joint that moves no inertia (a massless subtree) makes M singular: the forward
-        dynamics would divide by zero, so it is rejected here with the joint named.
-        """
-        model = self.model
-        for j in range(1, model.njoints):
-            pl = model.jointPlacements[j]
-            if not (np.all(np.isfinite(pl.translation)) and np.all(np.isfinite(pl.rotation))):
-                raise ModelError(
-                    f"joint {model.names[j]!r} has a non-finite placement; fix its <origin>"
-                )
-            lever = np.asarray(model.inertias[j].lever)
-            if not np.all(np.isfinite(lever)) or np.abs(lever).max() > _MAX_LENGTH:
-                raise ModelError(
-                    f"body of joint {model.names[j]!r} has centre of mass {lever.tolist()} m; "
-                    "fix its <inertial><origin>"
-                )
-        for f in model.frames:
-            if not np.all(np.isfinite(f.placement.translation)):
-                raise ModelError(f"frame {f.name!r} has a non-finite placement; fix its <origin>")
-        q = pin.neutral(model)
-        if not np.all(np.isfinite(q)):
-            raise ModelError("the model's neutral configuration is not finite; check <limit>")
-        M = np.asarray(pin.crba(model, self.data, q)).reshape(self.n, self.n)
-        M = np.triu(M) + np.triu(M, 1).T
-        if not np.all(np.isfinite(M)):
-            raise ModelError("the mass matrix is not finite; check the masses and inertias")
-        eig = np.linalg.eigvalsh(M)
-        if not eig.min() > 1e-12 * max(float(eig.max()), 1e-300):
-            weak = [model.names[j + 1] for j in range(self.n) if M[j, j] <= 1e-12 * eig.max()]
-            which = f" (joint {', '.join(map(repr, weak))} moves no inertia)" if weak else ""
-            raise ModelError(
-                f"the mass matrix at the neutral configuration is singular{which}; every "
-                "movable joint must carry a body with mass or inertia: add an <inertial> to "
-                "its child link or make the joint fixed"
-            )
 
     def __repr__(self) -> str:
         return (
             f"RobotModel({self.name!r}, dof={self.n}, tip_frame={self.tip_frame!r}, "
             f"coordinates={self.coordinates.name!r})"
         )
-
-
-def _parse_urdf(text: str, source: str) -> Any:
-    import xml.etree.ElementTree as ET
-
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise ModelError(f"URDF {source!r} is not well-formed XML: {exc}") from None
-    if root.tag != "robot":
-        raise ModelError(f"URDF {source!r} has root <{root.tag}>; a URDF's root is <robot>")
-    if not root.findall("link"):
-        raise ModelError(f"URDF {source!r} has no <link>; add at least one link")
-    _check_urdf_tree(root, source)
-    for mass in root.iter("mass"):
-        try:
-            val = float(mass.get("value", "nan"))
-        except ValueError:
-            val = float("nan")
-        if not np.isfinite(val) or val < 0:
-            raise ModelError(
-                f"URDF {source!r} has <mass value={mass.get('value')!r}>; masses must be "
-                "finite and >= 0"
-            )
-    captured = ""
-    try:
-        with _captured_stderr() as err:
-            try:
-                model = pin.buildModelFromXML(text)
-            finally:
-                captured = err()
-        if captured.strip():
-            logger.warning("URDF %r: %s", source, " ".join(captured.split()))
-        return model
-    except (RuntimeError, ValueError, IndexError, KeyError) as exc:
-        lines = [ln.strip() for ln in (captured + "\n" + str(exc)).splitlines()]
-        why = [ln.removeprefix("Error:").strip() for ln in lines if ln and "at line" not in ln]
-        msg = why[0] if why else type(exc).__name__
-        raise ModelError(f"Pinocchio cannot build a model from URDF {source!r}: {msg}") from None
-
-
-@contextlib.contextmanager
-def _captured_stderr() -> Iterator[Callable[[], str]]:
-    """Capture what C++ code (urdfdom) writes to file descriptor 2 (keeps the CLI one line)."""
-    import tempfile
-
-    try:
-        if sys.stderr is not None:
-            sys.stderr.flush()
-        saved = os.dup(2)
-    except (OSError, ValueError, AttributeError):  # no usable fd 2: capture nothing
-        yield lambda: ""
-        return
-    with tempfile.TemporaryFile(mode="w+b") as tmp:
-        os.dup2(tmp.fileno(), 2)
-        text: list[str] = []
-
-        def read() -> str:
-            if not text:
-                os.dup2(saved, 2)
-                tmp.seek(0)
-                text.append(tmp.read().decode("utf-8", "replace"))
-            return text[0]
-
-        try:
-            yield read
-        finally:
-            read()
-            os.close(saved)
-
-
-def _floats(el: Any, attr: str, count: int, where: str) -> list[float] | None:
-    raw = el.get(attr)
-    if raw is None:
-        return None
-    try:
-        vals = [float(x) for x in raw.split()]
-    except ValueError:
-        vals = []
-    if len(vals) != count or not all(np.isfinite(vals)):
-        raise ModelError(f"{where}: {attr}={raw!r} must be {count} finite numbers")
-    return vals
-
-
-def _check_urdf_tree(root: Any, source: str) -> None:
-    """Names unique, joints typed and linking existing links, one tree, finite numbers."""
-    links = [link.get("name") for link in root.findall("link")]
-    if any(not name for name in links):
-        raise ModelError(f"URDF {source!r} has a <link> without a name")
-    dup = sorted({name for name in links if links.count(name) > 1})
-    if dup:
-        raise ModelError(f"URDF {source!r} defines link {dup[0]!r} more than once")
-    names: set[str] = set()
-    parent_of: dict[str, str] = {}
-    for joint in root.findall("joint"):
-        jname = joint.get("name")
-        where = f"URDF {source!r}, joint {jname!r}"
-        if not jname:
-            raise ModelError(f"URDF {source!r} has a <joint> without a name")
-        if jname in names:
-            raise ModelError(f"URDF {source!r} defines joint {jname!r} more than once")
-        names.add(jname)
-        jtype = joint.get("type")
-        if jtype not in _JOINT_TYPES:
-            raise ModelError(
-                f"{where} has type {jtype!r}; valid types: {', '.join(_JOINT_TYPES)}"
-            )
-        ends = {}
-        for tag in ("parent", "child"):
-            el = joint.find(tag)
-            link = None if el is None else el.get("link")
-            if not link:
-                raise ModelError(f"{where} has no <{tag} link=...>")
-            if link not in links:
-                raise ModelError(f"{where}: its {tag} link {link!r} is not defined")
-            ends[tag] = link
-        if ends["parent"] == ends["child"]:
-            raise ModelError(f"{where} has the same parent and child link {ends['child']!r}")
-        if ends["child"] in parent_of:
-            raise ModelError(
-                f"{where}: link {ends['child']!r} is already the child of another joint; a "
-                "URDF is a tree (each link has at most one parent joint)"
-            )
-        parent_of[ends["child"]] = ends["parent"]
-        for el in joint.findall("origin"):
-            _floats(el, "xyz", 3, where)
-            _floats(el, "rpy", 3, where)
-        for el in joint.findall("axis"):
-            axis = _floats(el, "xyz", 3, where)
-            if axis is not None and not np.linalg.norm(axis) > 1e-9:
-                raise ModelError(f"{where} has a zero <axis>; give a direction")
-        for el in joint.findall("limit"):
-            for attr in ("lower", "upper", "effort", "velocity"):
-                _floats(el, attr, 1, where)
-    roots = [name for name in links if name not in parent_of]
-    if len(roots) != 1:
-        # with one parent per link, no root means a cycle; several roots: a disconnected link
-        what = "a cycle of joints" if not roots else f"several root links {roots[:5]}"
-        raise ModelError(f"URDF {source!r} is not one tree: it has {what}")
-    for link in links:  # cycles not through the root: walk up at most len(links) steps
-        seen = 0
-        cur = link
-        while cur in parent_of:
-            cur = parent_of[cur]
-            seen += 1
-            if seen > len(links):
-                raise ModelError(f"URDF {source!r} has a cycle of joints through {link!r}")
-    for inertial in root.iter("inertial"):
-        for el in inertial.findall("origin"):
-            _floats(el, "xyz", 3, f"URDF {source!r}, <inertial>")
-            _floats(el, "rpy", 3, f"URDF {source!r}, <inertial>")
-        for el in inertial.findall("inertia"):
-            for attr in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
-                _floats(el, attr, 1, f"URDF {source!r}, <inertia>")
-
-
-def _lock(model: Any, locked_joints: Sequence[str]) -> Any:
-    if not locked_joints:
-        return model
-    ids = _joint_ids(model, locked_joints)
-    try:
-        return pin.buildReducedModel(model, ids, pin.neutral(model))
-    except (ValueError, RuntimeError) as exc:
-        raise lock_error(locked_joints, exc) from None
-
-
-def _lock_with_geometry(
-    model: Any, locked_joints: Sequence[str], visual: Any, collision: Any
-) -> tuple[Any, Any, Any]:
-    ids = _joint_ids(model, locked_joints)
-    q0 = pin.neutral(model)
-    try:
-        reduced, geoms = pin.buildReducedModel(model, [visual, collision], ids, q0)
-    except (ValueError, RuntimeError) as exc:
-        raise lock_error(locked_joints, exc) from None
-    return reduced, geoms[0], geoms[1]
-
-
-
-
-def _joint_ids(model: Any, names: Sequence[str]) -> list[int]:
-    ids = []
-    for n in names:
-        if not model.existJointName(n):
-            raise ModelError(
-                f"cannot lock joint {n!r}: not in the model; joints: "
-                f"{', '.join(list(model.names)[1:])}"
-            )
-        ids.append(int(model.getJointId(n)))
-    return ids
