@@ -110,7 +110,7 @@ def test_package_data_is_declared_and_present():
 
 def test_sweep_table_records_the_version(tmp_path):
     """Every sweep row carries pegasus_version, the value saved result files record."""
-    from pegasus.results import _versions
+    from pegasus.results.format import _versions
     from pegasus.study.sweep import SweepSpec, read_table, run_sweep
 
     spec = SweepSpec.from_dict(

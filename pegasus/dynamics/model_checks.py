@@ -4,7 +4,6 @@ The bounds are far beyond any arm and below where the dynamics overflow; a massl
 (a singular mass matrix) is rejected with the joint named.
 """
 
-
 from __future__ import annotations
 
 from typing import Any

@@ -6,7 +6,6 @@ bad file gives a `ModelError` naming the tag instead of a crash or NaN dynamics;
 own complaints are captured and logged.
 """
 
-
 from __future__ import annotations
 
 import contextlib

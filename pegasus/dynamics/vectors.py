@@ -1,6 +1,5 @@
 """Argument vectors: ``as_vector`` turns any input into a finite float vector of a given shape."""
 
-
 from __future__ import annotations
 
 import functools

@@ -4,7 +4,6 @@
 disturbances of a scenario: a `ScenarioSetup`.
 """
 
-
 from __future__ import annotations
 
 import math

@@ -1,6 +1,5 @@
 """The scenarios shipped in ``pegasus/scenarios/`` and how a name or a path is loaded."""
 
-
 from __future__ import annotations
 
 import sys

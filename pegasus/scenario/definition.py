@@ -1,6 +1,5 @@
 """The :class:`Scenario`: a whole experiment, its TOML round trip and its cross-field checks."""
 
-
 from __future__ import annotations
 
 import dataclasses

@@ -5,7 +5,6 @@ integers, booleans, strings, per-joint tuples) and every problem of the others i
 the check helpers raise `ScenarioError` naming the key.
 """
 
-
 from __future__ import annotations
 
 import dataclasses

@@ -1,6 +1,5 @@
 """Running a scenario: build it, simulate it and compute its metrics."""
 
-
 from __future__ import annotations
 
 import sys

@@ -5,7 +5,6 @@
 in the name; angles in degrees in the file, radians inside once parsed).
 """
 
-
 from __future__ import annotations
 
 import sys
