@@ -100,16 +100,38 @@ def _public_classes() -> list[type]:
         obj
         for m in mods
         for name, obj in vars(m).items()
-        if inspect.isclass(obj) and obj.__module__ == m.__name__ and not name.startswith("_")
+        if inspect.isclass(obj) and _defined_in(obj, m.__name__) and not name.startswith("_")
     ]
 
 
-def _canonical(name: str, obj: Any) -> str:
+def _defined_in(obj: Any, module: str) -> bool:
+    """``obj`` is defined in ``module`` or, for a package, in one of its modules."""
+    return obj.__module__ == module or obj.__module__.startswith(module + ".")
+
+
+def _paths(obj: Any) -> set[str]:
+    """The names ``obj`` may be documented under: its module's, or its package's.
+
+    A package split into modules (``pegasus.scenario``) is documented as the package: its
+    ``__all__`` names are listed there (``pegasus.scenario.run_scenario``, defined in
+    ``pegasus.scenario.runner``), and each module shows only its docstring.
+    """
+    module = obj.__module__
+    out = {f"{module}.{obj.__qualname__}"}
+    package = module.rpartition(".")[0]
+    pkg = sys.modules.get(package)
+    if pkg is not None and getattr(pkg, obj.__name__, None) is obj:
+        if obj.__name__ in getattr(pkg, "__all__", ()):
+            out.add(f"{package}.{obj.__qualname__}")
+    return out
+
+
+def _canonical(name: str, obj: Any) -> set[str]:
     if inspect.ismodule(obj):
-        return obj.__name__
+        return {obj.__name__}
     if name == "__version__":
-        return "pegasus.__version__"
-    return f"{obj.__module__}.{obj.__qualname__}"
+        return {"pegasus.__version__"}
+    return _paths(obj)
 
 
 def _check_coverage(app: Any, exception: Exception | None) -> None:
@@ -118,9 +140,9 @@ def _check_coverage(app: Any, exception: Exception | None) -> None:
         return
     py = app.env.get_domain("py")
     documented = {entry[0] for entry in py.get_objects()}
-    wanted = {_canonical(n, getattr(pegasus, n)) for n in pegasus.__all__}
-    wanted |= {f"{c.__module__}.{c.__qualname__}" for c in _public_classes()}
-    missing = sorted(wanted - documented)
+    wanted = [_canonical(n, getattr(pegasus, n)) for n in pegasus.__all__]
+    wanted += [_paths(c) for c in _public_classes()]
+    missing = sorted(min(w) for w in wanted if not w & documented)
     listed = (Path(app.srcdir) / "api" / "pegasus.rst").read_text()
     missing += [f"pegasus.{n} (not listed on api/pegasus.rst)" for n in pegasus.__all__
                 if f"pegasus.{n}" not in listed]
