@@ -2,7 +2,7 @@
 
 The paper designs u_inf for the linearisation (29)-(30) of the sliding dynamics (18)
 with the two Riccati equations (31)-(32) (and their epsilon-perturbed forms (33)-(34)),
-then realises the central controller (35)-(36). This module provides:
+then realises the central controller (35)-(36). This package provides:
 
 * :class:`HinfPlant`: the standard plant (29) with D11 = 0 and D22 = 0, in the
   normalised form the paper's formulas assume (D12^T C1 = 0, D12^T D12 = I,
