@@ -102,8 +102,13 @@ def test_warnings_are_one_line(tmp_path, capsys):
     from test_urdf_check import _bad_arm
 
     p = tmp_path / "bad.urdf"
-    p.write_text(_bad_arm())
+    # the bad arm's inverted limits are an error on load; its three other problems warn
+    p.write_text(_bad_arm().replace('lower="2.5" upper="-2.5"', 'lower="-2.5" upper="2.5"'))
     code, _, err = _run(["model", "--urdf", str(p), "--tip-frame", "tool"], capsys)
     assert code == 0
     lines = err.strip().splitlines()
-    assert len(lines) == 4 and all(ln.startswith("pegasus: warning: URDF") for ln in lines)
+    assert len(lines) == 3 and all(ln.startswith("pegasus: warning: URDF") for ln in lines)
+    p.write_text(_bad_arm())
+    code, _, err = _run(["model", "--urdf", str(p), "--tip-frame", "tool"], capsys)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and "inverted limits" in lines[0]
