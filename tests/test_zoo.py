@@ -200,3 +200,24 @@ def test_continuous_joints_in_the_compiled_path(kinova):
     np.testing.assert_allclose(runs["compiled"].q, runs["fast"].q, atol=1e-9)
     m = runs["compiled"].metrics
     assert m["contacts"] == 1 and m["rebounds"] == 0
+
+
+@pytest.mark.slow
+def test_saved_result_rebuilds_a_fixed_base_robot_and_its_locked_grippers(tmp_path):
+    """A result of solo12 loaded with fixed_base=True, and of the Panda with its fingers
+    auto-locked, reloads with the same joints (the file records what the loader locked)."""
+    solo = pegasus.RobotModel.from_example_robot_data("solo12", "FL_FOOT", fixed_base=True,
+                                                      lock_grippers=False)
+    with pytest.warns(pegasus.errors.ModelWarning):
+        panda = pegasus.RobotModel.from_example_robot_data("panda", "panda_hand")
+    assert solo.fixed_base and panda.locked_joints
+    for robot in (solo, panda):
+        lo = robot.model.lowerPositionLimit[: robot.n]
+        hi = robot.model.upperPositionLimit[: robot.n]
+        q0 = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+        res = pegasus.simulate(robot, q0=q0, duration=0.01, controller=None)
+        path = res.save(tmp_path / f"{robot.name}.npz")
+        back = pegasus.load_result(path)
+        assert back.robot.joint_names == robot.joint_names
+        assert back.robot.locked_joints == robot.locked_joints
+        np.testing.assert_array_equal(back.q, res.q)

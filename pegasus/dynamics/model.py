@@ -143,6 +143,10 @@ class RobotModel:
         check_dynamics(self.model, self.data, self.n)
         self.tip_frame = tip_frame
         self.tip_frame_id = self._frame_id(tip_frame)
+        #: joints the loader locked (named, grippers, a floating base); a saved result records
+        #: them so that `load_result` rebuilds the same model
+        self.locked_joints: tuple[str, ...] = ()
+        self.fixed_base = False  #: a floating root joint was locked (``fixed_base=True``)
 
     # ----------------------------------------------------------------- constructors
     @classmethod
@@ -195,7 +199,7 @@ class RobotModel:
                                 fixed_base=fixed_base, robot=name or model.name)
         warn_findings(text, p, package_dirs, locked)
         model = _lock(model, locked)
-        return cls(
+        robot = cls(
             model,
             tip_frame,
             coordinates=coordinates,
@@ -204,6 +208,8 @@ class RobotModel:
             urdf_path=str(p),
             package_dirs=package_dirs,
         )
+        robot.locked_joints, robot.fixed_base = tuple(locked), bool(fixed_base)
+        return robot
 
     @classmethod
     def from_example_robot_data(
@@ -244,7 +250,7 @@ class RobotModel:
                                 fixed_base=fixed_base, robot=name)
         if locked:
             model, visual, collision = _lock_with_geometry(model, locked, visual, collision)
-        return cls(
+        robot = cls(
             model,
             tip_frame,
             name=name,
@@ -252,6 +258,8 @@ class RobotModel:
             visual_model=visual,
             collision_model=collision,
         )
+        robot.locked_joints, robot.fixed_base = tuple(locked), bool(fixed_base)
+        return robot
 
     # ----------------------------------------------------------------- introspection
     @property
@@ -302,7 +310,7 @@ class RobotModel:
 
     def in_urdf_coordinates(self) -> RobotModel:
         """The same robot with the raw URDF coordinates (T = I)."""
-        return RobotModel(
+        other = RobotModel(
             self.model.copy(),
             self.tip_frame,
             name=self.name,
@@ -312,10 +320,12 @@ class RobotModel:
             urdf_path=self.urdf_path,
             package_dirs=self.package_dirs,
         )
+        other.locked_joints, other.fixed_base = self.locked_joints, self.fixed_base
+        return other
 
     def with_tip_frame(self, tip_frame: str) -> RobotModel:
         """The same robot with another tip frame."""
-        return RobotModel(
+        other = RobotModel(
             self.model.copy(),
             tip_frame,
             coordinates=self.coordinates,
@@ -326,6 +336,8 @@ class RobotModel:
             urdf_path=self.urdf_path,
             package_dirs=self.package_dirs,
         )
+        other.locked_joints, other.fixed_base = self.locked_joints, self.fixed_base
+        return other
 
     # ----------------------------------------------------------------- threads
     @property

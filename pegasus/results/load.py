@@ -198,6 +198,14 @@ def _rebuild_robot(desc: dict[str, Any], where: str) -> RobotModel:
         gravity = float(desc["gravity"])
         key = "robot.locked_joints"
         locked = [str(x) for x in desc.get("locked_joints", [])]
+        key = "robot.fixed_base"
+        fixed = desc.get("fixed_base", False)
+        if not isinstance(fixed, bool):
+            raise ResultError(f"{where}: robot.fixed_base must be true or false, got {fixed!r}")
+        # a file that records fixed_base lists every joint its loader locked (grippers too)
+        opts: dict[str, Any] = (
+            {"fixed_base": fixed, "lock_grippers": False} if "fixed_base" in desc else {}
+        )
         key = "robot"
         if kind == "pegasus":
             robot = RobotModel.from_urdf(
@@ -207,6 +215,7 @@ def _rebuild_robot(desc: dict[str, Any], where: str) -> RobotModel:
                 gravity=gravity,
                 name=str(desc.get("name") or "pegasus"),
                 locked_joints=locked,
+                **opts,
             )
         elif kind == "urdf":
             src = str(desc["source"])
@@ -223,21 +232,24 @@ def _rebuild_robot(desc: dict[str, Any], where: str) -> RobotModel:
                 name=desc.get("name"),
                 package_dirs=[str(d) for d in desc.get("package_dirs", [])],
                 locked_joints=locked,
+                **opts,
             )
         elif kind == "example-robot-data":
             robot = RobotModel.from_example_robot_data(
-                str(desc["source"]), tip, locked_joints=locked, gravity=gravity
+                str(desc["source"]), tip, locked_joints=locked, gravity=gravity, **opts
             )
             if robot.n == coords.n:
+                loaded = robot
                 robot = RobotModel(
-                    robot.model,
+                    loaded.model,
                     tip,
                     coordinates=coords,
-                    name=robot.name,
+                    name=loaded.name,
                     gravity=gravity,
-                    visual_model=robot.visual_model,
-                    collision_model=robot.collision_model,
+                    visual_model=loaded.visual_model,
+                    collision_model=loaded.collision_model,
                 )
+                robot.locked_joints, robot.fixed_base = loaded.locked_joints, loaded.fixed_base
         else:
             raise ResultError(f"{where}: unknown robot kind {kind!r}")
     except ResultError:

@@ -146,14 +146,15 @@ def describe_robot(robot: RobotModel, scenario_toml: str | None = None) -> dict[
     """How to rebuild ``robot``: its kind, source, tip frame, coordinate map and gravity.
 
     The kind is "pegasus" (the bundled URDF, re-resolved at load time), "urdf" (a path) or
-    "example-robot-data" (a name). Locked joints are not recorded by `RobotModel`; they are
-    taken from the scenario's ``robot.locked_joints`` when the scenario text is given.
+    "example-robot-data" (a name). The locked joints are those the loader locked
+    (`RobotModel.locked_joints`: named ones, grippers, a floating base), else the scenario's
+    ``robot.locked_joints`` when the scenario text is given.
     """
     from pegasus.dynamics import pegasus_urdf_path
 
-    locked: list[str] = []
+    locked: list[str] = list(getattr(robot, "locked_joints", ()))
     package_dirs = [str(d) for d in robot.package_dirs]
-    if scenario_toml:
+    if scenario_toml and not locked:
         try:
             rs = tomllib.loads(scenario_toml).get("robot", {})
             locked = [str(x) for x in rs.get("locked_joints", [])]
@@ -175,6 +176,7 @@ def describe_robot(robot: RobotModel, scenario_toml: str | None = None) -> dict[
         "gravity": float(robot.gravity),
         "package_dirs": package_dirs,
         "locked_joints": locked,
+        "fixed_base": bool(getattr(robot, "fixed_base", False)),
         "joint_names": list(robot.joint_names),
     }
 
