@@ -17,7 +17,7 @@ and velocities at the current state) and mj_step2 (accelerations and the implici
 Controller: a fresh ``build(paper_scenario()).controller`` (SMC + H-inf, output feedback)
 called at 1 kHz with a Measurement of MuJoCo's state in paper coordinates (q = T^-1 q_urdf),
 torque held between samples (ZOH). The same controller code drives both loops: by default
-pegasus's compiled law (`_ControllerKernel`, what `simulate` runs), with ``--controller
+pegasus's compiled law (`_SmcKernel`, what `simulate` runs), with ``--controller
 python`` the SlidingModeController object. Pegasus: ``run_scenario(paper_scenario())``
 (``--rtol``/``--atol`` change its tolerances), interleaved with the MuJoCo runs so machine
 load hits both alike.
@@ -49,8 +49,9 @@ import pegasus_mjcf  # noqa: E402
 
 from pegasus import IntegratorOptions  # noqa: E402
 from pegasus.control.base import Measurement  # noqa: E402
+from pegasus.control.compiled import Sample  # noqa: E402
 from pegasus.dynamics import load_pegasus  # noqa: E402
-from pegasus.integration.controller_params import _ControllerKernel  # noqa: E402
+from pegasus.integration.controller_params import _SmcKernel  # noqa: E402
 from pegasus.metrics import REBOUND_THRESHOLD_M  # noqa: E402
 from pegasus.scenario import build, paper_scenario, run_scenario  # noqa: E402
 
@@ -164,9 +165,10 @@ def run_mujoco(dt: float, duration: float, glue: str = "scalar",
                 meas = Measurement(t, Tinv @ d.qpos, vp, zc, F, Ts)
                 if kk == 0:
                     ctrl.reset(meas)
-                    ck = _ControllerKernel.pack(ctrl) if controller == "compiled" else None
+                    ck = _SmcKernel.pack(ctrl) if controller == "compiled" else None
                 if ck is not None:
-                    ck.step(meas.q, meas.v, meas.friction_state)
+                    vm = meas.q if meas.v is None else meas.v  # output mode: v unread
+                    ck.step(Sample(t, meas.q, vm, meas.friction_state, F, Ts))
                     tau = ck.u
                 else:
                     tau = np.asarray(ctrl.torque(meas), dtype=float)

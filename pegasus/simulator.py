@@ -47,12 +47,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from pegasus._budget import check_run_memory
 from pegasus.control.base import Controller, Measurement, ZeroTorque
+from pegasus.control.compiled import Sample
 from pegasus.dynamics.contact import Wall
 from pegasus.dynamics.friction import DahlFriction
 from pegasus.dynamics.model import RobotModel, as_vector
 from pegasus.errors import InitialPenetration, ParameterError, ShapeError, SimulationDiverged
 from pegasus.integration import compile_clock
-from pegasus.integration.controller_params import _ControllerKernel
+from pegasus.integration.controller_params import _LawKernel
 from pegasus.integration.dopri import (
     _dp_step,
     _dp_step_fast,
@@ -492,7 +493,7 @@ class _Run:
         self.last_release: int | None = None
         self.wall_start = time.perf_counter()
 
-        self.ck: _ControllerKernel | None = None  # the controller as a kernel (compiled)
+        self.ck: _LawKernel | None = None  # the controller as a compiled law (the loop's door)
         self.noise = np.zeros((1, n))  # w0 at every sample, and the record blocks (_k_samples)
         self.out: tuple[FloatArray, ...] | None = None
         n_state = 3 * n
@@ -549,14 +550,15 @@ class _Run:
         if k == 0:
             ctrl.reset(Measurement(t, q_meas, v.copy(), z.copy(), F_now, self.Ts))
             if self.kern is not None and opts.compiled_controller:
-                self.ck = _ControllerKernel.pack(ctrl)
+                self.ck = _LawKernel.of(ctrl)
             self.info["controller"] = "compiled" if self.ck is not None else "python"
             if self.ck is not None:
                 self.noise, self.out = _compiled_loop_arrays(
-                    self.sensor_noise, self.t0, self.Ts, self.n_samples, self.t_end, n
+                    self.sensor_noise, self.t0, self.Ts, self.n_samples, self.t_end, n,
+                    self.ck.tele.shape[0],
                 )
         if self.ck is not None:
-            self.ck.step(q_meas, v, z)
+            self.ck.step(Sample(t, q_meas, v.copy(), z.copy(), F_now, self.Ts))
             tau_new = self.ck.u
         else:
             raw = ctrl.torque(Measurement(t, q_meas, v.copy(), z.copy(), F_now, self.Ts))
@@ -573,7 +575,8 @@ class _Run:
         self.rec.add(plant, t, y, self.tau,
                      sample_info=self.sinfo if self.kern is not None else None)
         if self.ck is not None:
-            self.rec.add_telemetry_row(t, self.ck.tele)
+            if self.ck.has_telemetry():
+                self.rec.add_telemetry_row(t, self.ck.tele)
         else:
             self.rec.add_telemetry(t, ctrl.telemetry())
         t_next = min(self.t0 + (k + 1) * self.Ts, self.t_end)
@@ -745,9 +748,9 @@ class _Run:
         assert kern is not None and ck is not None and out is not None
         k_at = k0
         while True:
-            status, k_at, self.t, self.h, g_end, h_c, mg, t_bad, rows = kern["_k_samples"](
-                self.P, ck.Pc, ck.C, ck.cs, self.y, self.f0, self.sinfo, ck.u, ck.tele, ck.qm,
-                self.t0, self.Ts, k_at, self.n_samples, self.t_end, self.h, self.h_max,
+            status, k_at, self.t, self.h, g_end, h_c, mg, t_bad, rows = ck.loop(
+                ck.params, ck.state, ck.tele, self.P, self.y, self.f0, self.sinfo, ck.u,
+                ck.qm, self.t0, self.Ts, k_at, self.n_samples, self.t_end, self.h, self.h_max,
                 opts.rtol, opts.atol, opts.max_speed, self.in_contact,
                 self.max_gap_since_release, self.ctr, self._max_evals_left(), self.ws,
                 self.slice_steps, self.noise, self.sensor_noise is not None, *out,
@@ -755,7 +758,8 @@ class _Run:
             if not self.in_contact:
                 self.max_gap_since_release = mg
             self.rec.add_rows(*(a[:rows] for a in out[:4]))
-            self.rec.add_telemetry_rows(out[0][:rows], out[4][:rows])
+            if ck.has_telemetry():
+                self.rec.add_telemetry_rows(out[0][:rows], out[4][:rows])
             self.info["control_samples"] += rows
             self.tau = ck.u.copy()
             self.plant.tau = self.tau
@@ -891,7 +895,8 @@ _BLOCK_ROWS = 4096  # control samples per `_k_samples` call at most (its output 
 
 
 def _compiled_loop_arrays(
-    sensor_noise: Signal | None, t0: float, Ts: float, n_samples: int, t_end: float, n: int
+    sensor_noise: Signal | None, t0: float, Ts: float, n_samples: int, t_end: float, n: int,
+    n_tele: int,
 ) -> tuple[FloatArray, tuple[FloatArray, ...]]:
     """w0 at every sample time (as the Python loop evaluates it) and the record blocks."""
     if sensor_noise is None:
@@ -907,7 +912,7 @@ def _compiled_loop_arrays(
         np.zeros((rows, 3 * n)),
         np.zeros((rows, n)),
         np.zeros((rows, 5)),
-        np.zeros((rows, 4 * n + 1)),
+        np.zeros((rows, n_tele)),
     )
     return noise, out
 

@@ -16,8 +16,9 @@ import pytest
 import pegasus
 from pegasus import IntegratorOptions, simulate
 from pegasus.control.base import Measurement
+from pegasus.control.compiled import sample_of
 from pegasus.control.sliding_mode import SlidingModeController
-from pegasus.integration.controller_params import TELEMETRY_KEYS, _ControllerKernel
+from pegasus.integration.controller_params import TELEMETRY_KEYS, _SmcKernel
 from pegasus.integration.kernel_params import _kernel_params
 from pegasus.integration.kernels import numba_available
 from pegasus.integration.plant import _Plant
@@ -88,10 +89,10 @@ def _replay(changes: dict, duration: float = 0.6):
         if j == 0:
             py.reset(m)
             kc_obj.reset(m)
-            kc = _ControllerKernel.pack(kc_obj)
+            kc = _SmcKernel.pack(kc_obj)
             assert kc is not None
         u_py = py.torque(m)
-        k["_k_smc"](kc.Pc, kc.C, kc.cs, m.q, m.v, m.friction_state, kc.u, kc.tele)
+        k["_k_smc"](kc.params, kc.state, sample_of(m), kc.u)
         scale = max(1.0, float(np.max(np.abs(u_py))))
         worst = max(worst, float(np.max(np.abs(u_py - kc.u))) / scale)
         tele_py, tele_k = py.telemetry(), kc.telemetry()
@@ -176,7 +177,7 @@ def test_unsupported_controllers_stay_in_python():
                       attenuator=c.attenuator)
     printed = build(paper_scenario().replace(**{"controller.contact_feedforward": "printed"}))
     for ctrl in (tweaked, printed.controller):
-        assert not _ControllerKernel.supported(ctrl)
+        assert not _SmcKernel.supported(ctrl)
         r = simulate(setup.robot, q0=setup.q0, duration=0.01, wall=setup.wall,
                      friction=setup.friction, controller=ctrl)
         assert r.info["controller"] == "python"

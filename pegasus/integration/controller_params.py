@@ -1,25 +1,21 @@
-"""Packing of a `SlidingModeController` into the arrays of the compiled law (`_k_smc`).
+"""Packing of a controller for the compiled sample loop: the door of compiled laws.
 
-The compiled simulator runs the paper's controller (law 13 with the H-infinity attenuator of
-eqs 35-36 and the output-feedback estimators) as a numba kernel instead of the Python
-object when the controller is one it implements; every other controller runs in Python.
-`_ControllerKernel` holds the packed arrays; the controller object stays the owner of the
-state: it is reset in Python, packed, advanced by the kernel, and written back
-(`store`) when the run ends, so after `simulate` the object is exactly where the Python path
-would have left it (to rounding).
-
-Layout of C (n joints): C[0] (8, n): q_d, lambda, mu, nu, beta, sigma0, phi, the
-attenuator's q_d; C[1] (8,) int: output mode, has attenuator, boundary-layer switching,
-beta in acceleration units, printed law, Jacobian contact feed-forward, friction model, wall
-model; C[2] (8,): wall normal, wall point [m], k [N/m], damping [N s/m]; C[3] (4,): Ts of
-the integrators, the differentiator's pole a and Ts, the Dahl estimator's Ts [s]; C[4]
-(2, n): sigma1, Fc; C[5:8]: the attenuator's Ad (2n, 2n), Bd (2n, n), Ck (n, 2n);
-C[8:12]: scratch. The state cs (7 n,) is [x1, eta, q_prev, v_hat, z_hat, xi].
+The compiled simulator calls a controller's law inside its sample loop
+(`pegasus.integration.kernels._k_samples`) when the controller is a compiled one: a
+`pegasus.control.compiled.CompiledController` (a user's law) or a `SlidingModeController`
+that the paper's compiled law `_k_smc` implements exactly (law 13 with the H-infinity
+attenuator of eqs 35-36 and the output-feedback estimators); every other controller runs in
+Python. `_LawKernel` holds what the loop passes to the law: the law, its parameters (a named
+tuple), its state array and its telemetry row. For the paper's law (`_SmcKernel`) the
+controller object stays the owner of the state: it is reset in Python, packed into
+`SmcParams` and the state array [x1, eta, q_prev, v_hat, z_hat, xi] (7 n,), advanced by the
+kernel, and written back (`store`) when the run ends, so after `simulate` the object is
+exactly where the Python path would have left it (to rounding).
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,22 +37,115 @@ def split_telemetry(rows: FloatArray, n: int) -> dict[str, FloatArray]:
             for j, key in enumerate(TELEMETRY_KEYS)}
 
 
-class _ControllerKernel:
+class SmcParams(NamedTuple):
+    """The paper's compiled law `_k_smc`: gains, options, model, observer matrices, scratch.
+
+    Per joint (n,): q_d [rad], lambda_, mu, nu [1/s], beta [N m or rad/s^2], sigma0
+    [N m s/rad], phi (boundary layer of s), attenuator_q_d [rad]. Options (bool):
+    output_mode, has_attenuator, boundary_layer (else sign switching), beta_in_acceleration,
+    printed_law (eq 13 as printed), jacobian_feedforward (tau_c = J^T F n), dahl_model
+    (the controller's friction model), has_wall_model. The controller's wall: wall_normal,
+    wall_point [m], wall_stiffness [N/m], wall_damping [N s/m]. Sample times [s]:
+    integrator_ts (x1, eta), diff_ts with diff_pole a (the filtered difference), dahl_ts;
+    dahl_sigma1, dahl_coulomb (n,) of the Dahl estimate. The attenuator's exact ZOH
+    matrices Ad (2n, 2n), Bd (2n, n) and its output Ck (n, 2n). plant: the controller's
+    robot packed for the kernels (`pegasus.integration.kernel_params`). The remaining
+    fields are scratch the law overwrites, and telemetry (4 n + 1,): [s, u_inf, x3, x4, F].
+    """
+
+    plant: Any
+    q_d: FloatArray
+    lambda_: FloatArray
+    mu: FloatArray
+    nu: FloatArray
+    beta: FloatArray
+    sigma0: FloatArray
+    phi: FloatArray
+    attenuator_q_d: FloatArray
+    output_mode: bool
+    has_attenuator: bool
+    boundary_layer: bool
+    beta_in_acceleration: bool
+    printed_law: bool
+    jacobian_feedforward: bool
+    dahl_model: bool
+    has_wall_model: bool
+    wall_normal: FloatArray
+    wall_point: FloatArray
+    wall_stiffness: float
+    wall_damping: float
+    integrator_ts: float
+    diff_pole: float
+    diff_ts: float
+    dahl_ts: float
+    dahl_sigma1: FloatArray
+    dahl_coulomb: FloatArray
+    Ad: FloatArray
+    Bd: FloatArray
+    Ck: FloatArray
+    x2: FloatArray
+    x3: FloatArray
+    x4: FloatArray
+    u_inf: FloatArray
+    s: FloatArray
+    switch: FloatArray
+    inner: FloatArray
+    q_urdf: FloatArray
+    x3_urdf: FloatArray
+    h_urdf: FloatArray
+    h: FloatArray
+    tau_c: FloatArray
+    M_urdf: FloatArray
+    M: FloatArray
+    TM: FloatArray
+    tip: FloatArray
+    tip_jacobian_urdf: FloatArray
+    tip_jacobian: FloatArray
+    xi_next: FloatArray
+    telemetry: FloatArray
+
+
+class _LawKernel:
+    """A compiled law as the sample loop calls it: ``law(params, state, sample, u)``."""
+
+    def __init__(self, law: Any, params: Any, state: FloatArray, tele: FloatArray,
+                 n: int) -> None:
+        self.law, self.params, self.state, self.tele, self.n = law, params, state, tele, n
+        self.u = np.zeros(n)
+        self.qm = np.zeros(n)  # measured q, scratch of the compiled sample loop
+        from pegasus.integration.kernels import samples_loop
+
+        self.loop = samples_loop(law)  # `_k_samples` calling this law
+
+    @classmethod
+    def of(cls, ctrl: Any) -> _LawKernel | None:
+        """The kernel of a compiled controller (after its `reset`), or None (Python)."""
+        from pegasus.control.compiled import CompiledController
+
+        if isinstance(ctrl, CompiledController):
+            return cls(ctrl.law, ctrl.params, ctrl.state, ctrl.tele, ctrl.n)
+        return _SmcKernel.pack(ctrl)
+
+    def step(self, sample: Any) -> None:
+        """One sample: torque into ``self.u`` [N m], telemetry into ``self.tele``."""
+        self.law(self.params, self.state, sample, self.u)
+
+    def store(self) -> None:
+        """Write the state back into the controller object (a user's law: shared already)."""
+
+    def has_telemetry(self) -> bool:
+        return self.tele.shape[0] > 0
+
+
+class _SmcKernel(_LawKernel):
     """A SlidingModeController packed for `_k_smc`, or `pack` returns None."""
 
-    def __init__(self, ctrl: Any, Pc: tuple[Any, ...], C: tuple[Any, ...]) -> None:
+    def __init__(self, ctrl: Any, params: SmcParams) -> None:
         from pegasus.integration.kernels import _compiled
 
-        self._k_smc = _compiled()["_k_smc"]
+        super().__init__(_compiled()["_k_smc"], params, np.zeros(7 * ctrl.n),
+                         params.telemetry, ctrl.n)
         self.ctrl = ctrl
-        self.Pc = Pc
-        self.C = C
-        n = ctrl.n
-        self.n = n
-        self.cs = np.zeros(7 * n)
-        self.u = np.zeros(n)
-        self.tele = np.zeros(4 * n + 1)
-        self.qm = np.zeros(n)  # measured q, scratch of the compiled sample loop
 
     @staticmethod
     def supported(ctrl: Any) -> bool:
@@ -76,7 +165,7 @@ class _ControllerKernel:
         return True
 
     @classmethod
-    def pack(cls, ctrl: Any) -> _ControllerKernel | None:
+    def pack(cls, ctrl: Any) -> _SmcKernel | None:
         """Pack ``ctrl`` after its `reset`, or None if it is not supported."""
         if not cls.supported(ctrl):
             return None
@@ -85,59 +174,57 @@ class _ControllerKernel:
             return None
         n = ctrl.n
         est = ctrl._estimator
-        G = np.zeros((8, n))
-        G[0] = ctrl.q_d
-        G[1], G[2], G[3], G[4] = ctrl._lam, ctrl._mu, ctrl._nu, ctrl._beta
-        G[5] = ctrl._sigma0
-        G[6] = ctrl.phi
         att = ctrl.attenuator
         wall = ctrl.wall
-        fr = ctrl.friction
-        flags = np.array(
-            [
-                ctrl.mode == "output",
-                att is not None,
-                ctrl.switching == "boundary-layer",
-                ctrl.beta_mode == "accel",
-                ctrl.printed_law,
-                ctrl.contact_feedforward == "jacobian",
-                fr is not None,
-                wall is not None,
-            ],
-            dtype=np.int64,
-        )
-        wl = np.zeros(8)
-        if wall is not None:
-            wl[0:3], wl[3:6], wl[6], wl[7] = wall.n, wall.p, wall.stiffness, wall.damping
-        sc = np.zeros(4)
-        sc[0] = ctrl._ts
-        dahl = np.ones((2, n))
-        if ctrl.mode == "output":
-            sc[1], sc[2] = est._diff._a, est._diff._ts
-            if est._dahl is not None:
-                sc[3] = est._dahl._ts
-                dahl[0], dahl[1] = est._dahl._s1, est._dahl._fc
+        output = ctrl.mode == "output"
+        dahl = output and est._dahl is not None
         if att is not None:
-            G[7] = att.q_d
             Ad, Bd = (np.array(m, dtype=float) for m in att.discrete_matrices)
             Ck = np.array(att.synthesis.Ck, dtype=float)
         else:
             Ad, Bd, Ck = np.zeros((2 * n, 2 * n)), np.zeros((2 * n, n)), np.zeros((n, 2 * n))
-        C = (
-            G, flags, wl, sc, dahl, Ad, Bd, Ck,
-            np.zeros((12, n)), np.zeros((3, n, n)), np.zeros(2 * n), np.zeros((3, n)),
+
+        def vec(x: Any) -> FloatArray:
+            return np.array(np.broadcast_to(np.asarray(x, dtype=float), (n,)))
+
+        params = SmcParams(
+            plant=Pc,
+            q_d=vec(ctrl.q_d), lambda_=vec(ctrl._lam), mu=vec(ctrl._mu), nu=vec(ctrl._nu),
+            beta=vec(ctrl._beta), sigma0=vec(ctrl._sigma0), phi=vec(ctrl.phi),
+            attenuator_q_d=vec(att.q_d) if att is not None else np.zeros(n),
+            output_mode=output,
+            has_attenuator=att is not None,
+            boundary_layer=ctrl.switching == "boundary-layer",
+            beta_in_acceleration=ctrl.beta_mode == "accel",
+            printed_law=bool(ctrl.printed_law),
+            jacobian_feedforward=ctrl.contact_feedforward == "jacobian",
+            dahl_model=ctrl.friction is not None,
+            has_wall_model=wall is not None,
+            wall_normal=np.array(wall.n, dtype=float) if wall is not None else np.zeros(3),
+            wall_point=np.array(wall.p, dtype=float) if wall is not None else np.zeros(3),
+            wall_stiffness=float(wall.stiffness) if wall is not None else 0.0,
+            wall_damping=float(wall.damping) if wall is not None else 0.0,
+            integrator_ts=float(ctrl._ts),
+            diff_pole=float(est._diff._a) if output else 0.0,
+            diff_ts=float(est._diff._ts) if output else 0.0,
+            dahl_ts=float(est._dahl._ts) if dahl else 0.0,
+            dahl_sigma1=vec(est._dahl._s1) if dahl else np.ones(n),
+            dahl_coulomb=vec(est._dahl._fc) if dahl else np.ones(n),
+            Ad=Ad, Bd=Bd, Ck=Ck,
+            x2=np.zeros(n), x3=np.zeros(n), x4=np.zeros(n), u_inf=np.zeros(n), s=np.zeros(n),
+            switch=np.zeros(n), inner=np.zeros(n), q_urdf=np.zeros(n), x3_urdf=np.zeros(n),
+            h_urdf=np.zeros(n), h=np.zeros(n), tau_c=np.zeros(n),
+            M_urdf=np.zeros((n, n)), M=np.zeros((n, n)), TM=np.zeros((n, n)),
+            tip=np.zeros(3), tip_jacobian_urdf=np.zeros((3, n)), tip_jacobian=np.zeros((3, n)),
+            xi_next=np.zeros(2 * n), telemetry=np.zeros(4 * n + 1),
         )
-        k = cls(ctrl, Pc, C)
+        k = cls(ctrl, params)
         k.load()
         return k
 
-    def step(self, q: FloatArray, v: FloatArray, z: FloatArray) -> None:
-        """One sample: torque into ``self.u`` [N m], telemetry into ``self.tele``."""
-        self._k_smc(self.Pc, self.C, self.cs, q, v, z, self.u, self.tele)
-
     def load(self) -> None:
         """Copy the controller object's state into cs."""
-        c, n, cs = self.ctrl, self.n, self.cs
+        c, n, cs = self.ctrl, self.n, self.state
         cs[0:n], cs[n : 2 * n] = c.x1, c.eta
         est = c._estimator
         if c.mode == "output":
@@ -154,7 +241,7 @@ class _ControllerKernel:
 
     def store(self) -> None:
         """Write cs and the last telemetry back into the controller object."""
-        c, n, cs = self.ctrl, self.n, self.cs
+        c, n, cs = self.ctrl, self.n, self.state
         c.x1, c.eta = cs[0:n].copy(), cs[n : 2 * n].copy()
         est = c._estimator
         if c.mode == "output":

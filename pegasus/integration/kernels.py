@@ -29,8 +29,10 @@ from __future__ import annotations
 
 import importlib
 import math
+import types
 from typing import Any
 
+from pegasus.control.compiled import Sample
 from pegasus.integration.tableau import _B, _C, _DP_A, _E
 
 _ST_DONE, _ST_CROSS, _ST_UNDERFLOW, _ST_NONFINITE, _ST_SPEED, _ST_BUDGET = 0, 1, 2, 3, 4, 5
@@ -462,48 +464,47 @@ def _k_sign(x: float) -> float:
     return x
 
 
-def _k_smc(Pc: Any, C: Any, cs: Any, q: Any, v: Any, z: Any, u: Any, tele: Any) -> None:
+def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
     """One sample of `SlidingModeController.torque` (law 13, observers 35-36) into u (n,).
 
-    Pc: the controller robot's packed model (`_kernel_params`); C: its gains, options and
-    observer matrices (`pegasus.integration.controller_params`); cs: its state
-    [x1, eta, q_prev, v_hat, z_hat, xi] (7 n,), advanced in place; q: measured positions
-    [rad], v, z: true velocity and Dahl state (full mode) [rad/s, N m]; tele (4 n + 1,):
+    The compiled law's door signature (`pegasus.control.compiled`): p, the law's named
+    parameters (`pegasus.integration.controller_params.SmcParams`: gains, options, the
+    controller's model ``p.plant``, observer matrices, scratch, telemetry); state
+    [x1, eta, q_prev, v_hat, z_hat, xi] (7 n,), advanced in place; m, the sample
+    (`pegasus.control.compiled.Sample`: m.q measured positions [rad], m.v, m.z true velocity
+    and Dahl state, read in full mode only). Writes p.telemetry (4 n + 1,):
     [s, u_inf, x3, x4, model contact force F]. Same equations in the same order as the
     Python controller, so the same torque to rounding.
     """
-    ji, Tm = Pc[0], Pc[7]
-    n = ji.shape[0]
-    G, fl, wl, sc, dahl, Ad, Bd, Ck, wk, wm, xn = (
-        C[0], C[1], C[2], C[3], C[4], C[5], C[6], C[7], C[8], C[9], C[10]
-    )
-    qd, lam, mu, nu, beta, sigma0, phi, aqd = G[0], G[1], G[2], G[3], G[4], G[5], G[6], G[7]
-    x2, x3, x4, uinf, s, sw, inner, qu, x3u, hu, hp, tc = (
-        wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7], wk[8], wk[9], wk[10], wk[11]
-    )
-    Mu, Mt, TM, J, Jp = wm[0], wm[1], wm[2], Pc[19], C[11]
-    tip = Pc[17][1, 0:3]
-    ts, da, dts, zts = sc[0], sc[1], sc[2], sc[3]
-    x1 = cs[0:n]
-    eta = cs[n : 2 * n]
-    qprev = cs[2 * n : 3 * n]
-    vh = cs[3 * n : 4 * n]
-    zh = cs[4 * n : 5 * n]
-    xi = cs[5 * n : 7 * n]
+    plant = p.plant
+    T = plant[7][0]  # q_urdf = T q
+    q, v, z = m.q, m.v, m.z
+    n = q.shape[0]
+    qd, lam, mu, nu, beta, sigma0, phi = p.q_d, p.lambda_, p.mu, p.nu, p.beta, p.sigma0, p.phi
+    x2, x3, x4, uinf, s, sw, inner = p.x2, p.x3, p.x4, p.u_inf, p.s, p.switch, p.inner
+    qu, x3u, hu, hp, tc = p.q_urdf, p.x3_urdf, p.h_urdf, p.h, p.tau_c
+    Mu, Mt, TM, J, Jp, tip = p.M_urdf, p.M, p.TM, p.tip_jacobian_urdf, p.tip_jacobian, p.tip
+    tele = p.telemetry
+    x1 = state[0:n]
+    eta = state[n : 2 * n]
+    qprev = state[2 * n : 3 * n]
+    vh = state[3 * n : 4 * n]
+    zh = state[4 * n : 5 * n]
+    xi = state[5 * n : 7 * n]
     for i in range(n):
         x2[i] = q[i] - qd[i]
     # (x3, x4): true (full mode) or filtered difference and Dahl model (output mode)
-    if fl[0] != 0:
+    if p.output_mode:
         for i in range(n):
-            diff = (q[i] - qprev[i]) / dts
-            vh[i] = da * vh[i] + (1.0 - da) * diff
+            diff = (q[i] - qprev[i]) / p.diff_ts
+            vh[i] = p.diff_pole * vh[i] + (1.0 - p.diff_pole) * diff
             qprev[i] = q[i]
             x3[i] = vh[i]
         for i in range(n):
-            if fl[6] != 0:
+            if p.dahl_model:
                 zo = zh[i]
-                zinf = dahl[1, i] * _k_sign(x3[i])
-                decay = math.exp(-dahl[0, i] * abs(x3[i]) * zts / dahl[1, i])
+                zinf = p.dahl_coulomb[i] * _k_sign(x3[i])
+                decay = math.exp(-p.dahl_sigma1[i] * abs(x3[i]) * p.dahl_ts / p.dahl_coulomb[i])
                 zh[i] = zinf + (zo - zinf) * decay
                 x4[i] = zo
             else:
@@ -511,15 +512,16 @@ def _k_smc(Pc: Any, C: Any, cs: Any, q: Any, v: Any, z: Any, u: Any, tele: Any) 
     else:
         for i in range(n):
             x3[i] = v[i]
-            x4[i] = z[i] if fl[6] != 0 else 0.0
+            x4[i] = z[i] if p.dahl_model else 0.0
     # u_inf = Ck xi, then xi <- Ad xi + Bd (q - q_d) (eq 35-36, exact ZOH)
-    if fl[1] != 0:
-        _mv_into(Ck, xi, uinf)
-        _mv_into(Ad, xi, xn)
+    if p.has_attenuator:
+        xn = p.xi_next
+        _mv_into(p.Ck, xi, uinf)
+        _mv_into(p.Ad, xi, xn)
         for r in range(2 * n):
             acc = 0.0
             for i in range(n):
-                acc += Bd[r, i] * (q[i] - aqd[i])
+                acc += p.Bd[r, i] * (q[i] - p.attenuator_q_d[i])
             xn[r] += acc
         for r in range(2 * n):
             xi[r] = xn[r]
@@ -528,53 +530,54 @@ def _k_smc(Pc: Any, C: Any, cs: Any, q: Any, v: Any, z: Any, u: Any, tele: Any) 
             uinf[i] = 0.0
     for i in range(n):
         s[i] = nu[i] * x1[i] + mu[i] * x2[i] + x3[i] - eta[i]
-        if fl[2] != 0:
+        if p.boundary_layer:
             sw[i] = min(max(s[i] / phi[i], -1.0), 1.0)
         else:
             sw[i] = _k_sign(s[i])
-        if fl[4] != 0:
+        if p.printed_law:
             inner[i] = x2[i] + x3[i] - uinf[i] + lam[i] * s[i]
         else:
             inner[i] = nu[i] * x2[i] + mu[i] * x3[i] - uinf[i] + lam[i] * s[i]
-        if fl[3] != 0:
+        if p.beta_in_acceleration:
             inner[i] = inner[i] + beta[i] * sw[i]
-    ident = Pc[2][6] != 0
+    ident = plant[2][6] != 0
     if ident:
         for i in range(n):
             qu[i] = q[i]
             x3u[i] = x3[i]
     else:
-        _mv_into(Tm[0], q, qu)
-        _mv_into(Tm[0], x3, x3u)
-    _k_fk(Pc, qu)
-    _k_bodies(Pc, x3u)
-    _k_nle(Pc, hu)
-    _k_crba(Pc, Mu)
+        _mv_into(T, q, qu)
+        _mv_into(T, x3, x3u)
+    _k_fk(plant, qu)
+    _k_bodies(plant, x3u)
+    _k_nle(plant, hu)
+    _k_crba(plant, Mu)
     # contact feed-forward tau_c = J^T (F n) of the controller's wall model (eq 6)
     F = 0.0
     for i in range(n):
         tc[i] = 0.0
-    if fl[5] != 0 and fl[7] != 0:
-        _k_tip(Pc, tip)
+    wn = p.wall_normal
+    if p.jacobian_feedforward and p.has_wall_model:
+        _k_tip(plant, tip)
         g = 0.0
-        for m in range(3):
-            g += wl[m] * (tip[m] - wl[3 + m])
+        for r in range(3):
+            g += wn[r] * (tip[r] - p.wall_point[r])
         if g < 0.0:
-            F = -wl[6] * g - wl[7] * 0.0
+            F = -p.wall_stiffness * g - p.wall_damping * 0.0
             if not F > 0.0:
                 F = 0.0
         if F != 0.0:
-            _k_tip_jacobian(Pc, tip, J)
+            _k_tip_jacobian(plant, tip, J)
             if ident:
-                for m in range(3):
+                for r in range(3):
                     for i in range(n):
-                        Jp[m, i] = J[m, i]
+                        Jp[r, i] = J[r, i]
             else:
-                _mm_into(J, Tm[0], Jp)
+                _mm_into(J, T, Jp)
             for i in range(n):
                 acc = 0.0
-                for m in range(3):
-                    acc += Jp[m, i] * (F * wl[m])
+                for r in range(3):
+                    acc += Jp[r, i] * (F * wn[r])
                 tc[i] = acc
     if ident:
         for i in range(n):
@@ -583,16 +586,17 @@ def _k_smc(Pc: Any, C: Any, cs: Any, q: Any, v: Any, z: Any, u: Any, tele: Any) 
             for c in range(n):
                 Mt[a, c] = Mu[a, c]
     else:
-        _mtv_into(Tm[0], hu, hp)
-        _mm_into(Tm[0].T, Mu, TM)  # M = (T^T Mu) T
-        _mm_into(TM, Tm[0], Mt)
+        _mtv_into(T, hu, hp)
+        _mm_into(T.T, Mu, TM)  # M = (T^T Mu) T
+        _mm_into(TM, T, Mt)
     for i in range(n):
         acc = 0.0
         for c in range(n):
             acc += Mt[i, c] * inner[c]
         u[i] = hp[i] + sigma0[i] * x3[i] + x4[i] - tc[i] - acc
-        if fl[3] == 0:
+        if not p.beta_in_acceleration:
             u[i] = u[i] - beta[i] * sw[i]
+    ts = p.integrator_ts
     for i in range(n):
         x1[i] = x1[i] + ts * x2[i]
         eta[i] = eta[i] + ts * uinf[i]
@@ -852,23 +856,27 @@ def _k_interval(P: Any, t: float, y: Any, f0: Any, h: float, h_max: float, t_nex
     return res
 
 
-def _k_samples(P: Any, Pc: Any, C: Any, cs: Any, y: Any, f0: Any, sinfo: Any, tau: Any,
-               tele: Any, qm: Any, t0: float, Ts: float, k: int, n_samples: int, t_end: float,
+def _k_samples(lp: Any, ls: Any, tele: Any, P: Any, y: Any, f0: Any, sinfo: Any,
+               tau: Any, qm: Any, t0: float, Ts: float, k: int, n_samples: int, t_end: float,
                h: float, h_max: float, rtol: float, atol: float, max_speed: float,
                in_contact: bool, max_gap: float, ctr: Any, max_evals: int, ws: Any,
                max_steps: int, noise: Any, has_noise: bool, out_t: Any, out_y: Any,
                out_tau: Any, out_info: Any, out_tele: Any) -> Any:
-    """Control samples k, k+1, ... of the closed loop with the compiled law, in one call.
+    """Control samples k, k+1, ... of the closed loop with a compiled law, in one call.
 
-    Per sample the same sequence as the Python loop of `simulate`: measure (q + w0 from
-    ``noise[k]``), the law (`_k_smc`) into ``tau``, a record row (t, y, tau, sample info,
-    telemetry) into the ``out_*`` arrays, then the interval (`_k_interval`: the right-hand
-    side at the sample, `_k_advance`, the sample information at its end). It returns to
-    Python, which does the rest, when an interval needs it (a wall crossing to locate, a
-    step-count slice, a failure: the status of `_k_advance` with k the interval's sample),
-    when the torque is
-    not finite (_ST_TORQUE, not recorded), after ``max_steps`` steps at a sample boundary or
-    with the output arrays full (_ST_PAUSE, resume at k), or at the end (_ST_ALL_SAMPLES).
+    The door of `pegasus.control.compiled`: the law ``_law(lp, ls, sample, tau)`` is a
+    compiled (numba) function, lp its parameters (a named tuple), ls its state array, tele
+    the array it leaves its telemetry in (length 0: none). ``_law`` is a global of this
+    function: the paper's `_k_smc` here (so that this loop is cached on disk like every
+    kernel), a user's law in the copy `samples_loop` makes. Per sample the same sequence
+    as the Python loop of `simulate`: measure (q + w0 from ``noise[k]``), the law into
+    ``tau``, a record row (t, y, tau, sample info, telemetry) into the ``out_*`` arrays,
+    then the interval (`_k_interval`: the right-hand side at the sample, `_k_advance`,
+    the sample information at its end). It returns to Python, which does the rest, when an
+    interval needs it (a wall crossing to locate, a step-count slice, a failure: the status
+    of `_k_advance` with k the interval's sample), when the torque is not finite
+    (_ST_TORQUE, not recorded), after ``max_steps`` steps at a sample boundary or with the
+    output arrays full (_ST_PAUSE, resume at k), or at the end (_ST_ALL_SAMPLES).
 
     Returns (status, k, t, h, g_end, h_step, max_gap, t_bad, rows written).
     """
@@ -885,7 +893,7 @@ def _k_samples(P: Any, Pc: Any, C: Any, cs: Any, y: Any, f0: Any, sinfo: Any, ta
             t = t_end
         for i in range(n):
             qm[i] = y[i] + noise[k, i] if has_noise else y[i]
-        _k_smc(Pc, C, cs, qm, y[n : 2 * n], y[2 * n : 3 * n], tau, tele)
+        _law(lp, ls, Sample(t, qm, y[n : 2 * n], y[2 * n : 3 * n], sinfo[1], Ts), tau)
         for i in range(n):
             if not math.isfinite(tau[i]):
                 return _ST_TORQUE, k, t, h, 0.0, h, max_gap, t, rows
@@ -915,6 +923,9 @@ def _k_samples(P: Any, Pc: Any, C: Any, cs: Any, y: Any, f0: Any, sinfo: Any, ta
     return _ST_ALL_SAMPLES, k, t, h, 0.0, h, max_gap, t, rows
 
 
+_law = _k_smc  # the law `_k_samples` calls (see `samples_loop`)
+
+
 def _k_check(y: Any, n: int, max_speed: float, ctr: Any, max_evals: int) -> int:
     for m in range(y.shape[0]):
         if not math.isfinite(y[m]):
@@ -934,12 +945,15 @@ _KERNEL_NAMES = (
     "_k_tip_jacobian", "_k_contact_u", "_k_bodies", "_k_aba", "_k_nle", "_k_crba", "_k_sign",
     "_k_smc", "_k_rhs", "_k_sample_info",
     "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_interval", "_k_samples",
+
     "_k_check",
 )
 _KERNELS: dict[str, Any] = {}
 _INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_force_act", "_k_motion_inv",
            "_k_rot_block", "_k_add_congruence",
            "_k_base_acceleration", "_k_rot", "_k_tip")
+
+
 
 
 def _call_chain(addr: int, q: Any, v: Any, tau: Any, mf: Any, mode: Any, a: Any,
@@ -989,7 +1003,32 @@ def _compiled() -> dict[str, Any]:
         for name in _KERNEL_NAMES:
             opts = {"inline": "always"} if name in _INLINE else {}
             g[name] = numba.njit(cache=cache, nogil=True, **_no_nrt(), **opts)(g[name])
+        g["_law"] = g["_k_smc"]  # the law of the cached `_k_samples`, resolved when compiled
         for name in _KERNEL_NAMES:
             _KERNELS[name] = g[name]
     return _KERNELS
+
+
+_LOOPS: dict[Any, Any] = {}
+
+
+def samples_loop(law: Any) -> Any:
+    """`_k_samples` calling ``law`` (a numba function): compiled once per law and process.
+
+    The paper's law gets the module's own, disk-cached `_k_samples`. For any other law the
+    loop is the same code with ``_law`` bound to it, compiled in memory (numba's disk cache
+    cannot key a function by the law it calls, and would add files at every run).
+    """
+    kern = _compiled()
+    if law is kern["_k_smc"]:
+        return kern["_k_samples"]
+    loop = _LOOPS.get(law)
+    if loop is None:
+        numba = importlib.import_module("numba")
+        src = kern["_k_samples_py"]
+        fn = types.FunctionType(src.__code__, {**globals(), "_law": law}, "_k_samples")
+        fn.__doc__ = src.__doc__
+        loop = numba.njit(cache=False, nogil=True, **_no_nrt())(fn)
+        _LOOPS[law] = loop
+    return loop
 
