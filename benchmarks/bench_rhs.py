@@ -49,11 +49,11 @@ def main() -> None:
 
     @numba.njit
     def loop_generated(P, q, v, tau, acc, calls):  # type: ignore[no-untyped-def]
-        addr, mode, info = P[24][0], P[25], P[21]
+        addr, mode, info = P.chain_address, P.chain_mode, P.sample_info
         mode[0] = 1.0
         for _ in range(calls):
             q[0] += 1e-12
-            call_chain(addr, q, v, tau, P[4], mode, acc, info)
+            call_chain(addr, q, v, tau, P.chain_constants, mode, acc, info)
 
     robots = {
         "pegasus": pegasus.load_pegasus(),

@@ -113,12 +113,12 @@ def test_generated_chain_matches_pinocchio(pegasus_robot, slider_urdf, rng, tmp_
     wall = Wall(point=point, normal=(-1.0, 0.0, 0.0), stiffness=3000.0, damping=4.0)
     plant = _Plant(robot, wall, None, None, None)
     P = _kernel_params(plant, generated=True)
-    assert P is not None and P[2][2] == 1
+    assert P is not None and P.generated
     fn = codegen.chain_dynamics(P)
-    assert P[24][0] == fn.address != 0
+    assert P.chain_address == fn.address != 0
     Pk = _kernel_params(plant, generated=False)
     kern = K._compiled()
-    mf, mode = P[4], np.zeros(1)
+    mf, mode = P.chain_constants, np.zeros(1)
     fid = plant.fid
     n_contact = 0
     for q in qs:
@@ -176,8 +176,8 @@ def test_generated_chain_cached_on_disk(pegasus_robot, tmp_path, monkeypatch):
     files = list((tmp_path / "chains").glob("chain_*.py"))
     assert len(files) == 1 and files[0].read_text() == codegen.chain_source(P1)
     P2 = _kernel_params(plant, generated=True)
-    assert P2[24][0] == P1[24][0] != 0
-    assert _kernel_params(plant)[24][0] == 0  # the generic kernels: no chain function
+    assert P2.chain_address == P1.chain_address != 0
+    assert _kernel_params(plant).chain_address == 0  # the generic kernels: no chain function
 
 
 def _paper(generated, mode="output", duration=0.5):

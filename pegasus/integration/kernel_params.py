@@ -1,46 +1,142 @@
-"""Packing of a plant into the arrays the compiled kernels read (`pegasus.integration.kernels`).
+"""Packing of a plant into the named arrays the compiled kernels read (`PlantArrays`).
 
-``P = (ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP, *workspace)`` for a chain
-of n joints:
+One `PlantArrays` per simulation (its scratch arrays are overwritten by the kernels, so two
+threads must not share one). The first thirteen fields keep the packed layout that the code
+generator of a robot's chain reads (`pegasus.integration.codegen`: P[0] joints, P[1] axes,
+P[2] packed flags, P[3] tip offset, P[4] chain constants, P[5] supports_tip, P[6] inertias,
+P[11], P[12] placements); the kernels read the named fields only.
 
-* ji (n, 2) int: parent joint index (-1 for the base) and kind (0 revolute, 1 prismatic);
-* jA (n, 3): joint axes; jR (n, 3, 3), jP (n, 3): joint placements in the parent [m];
-* inert (n, 6, 6): spatial inertias of the bodies (Pinocchio's [f; n] convention);
-* mi (7,) int: tip joint, has wall, generated chain dynamics, has friction, has w1, has w2,
-  identity coordinates;
-* fp (3,): tip frame origin in its joint [m]; anc (n,) bool: joints supporting the tip;
-* mf (11,): gravity [m/s^2], wall normal, wall point [m], stiffness k [N/m], damping c [N s/m];
-* Tm (3, n, n): T, T^-1, T^-T of the coordinate map q_urdf = T q;
-* frc (3, n): sigma0 [N m s/rad], sigma1 [N m/rad], sigma1 / Fc of the Dahl model (eqs 4-5);
-* w1, w2 (4, n): amplitude, omega, phase, offset of `Sinusoid` disturbances (zeros if none);
-* P[13:24], scratch arrays the kernels overwrite (so that a right-hand side allocates
-  nothing): vectors (9, n), placements (2, n, 3, 3) and (2, n, 3), spatial vectors (7, n, 6),
-  small vectors (9, 6), small matrices (2, 6, 6), the tip Jacobian (3, n), spatial matrices
-  (1, n, 6, 6), the sample information (5,), a stage state (3 n,) and small 3x3 matrices
-  (6, 3, 3). One P per simulation: two threads must not share one;
-* P[24:26]: the address (1,) int of the chain function (`pegasus.integration.codegen`; 0
-  when mi[2] is 0) and its mode (1,) (1: dynamics, 0: kinematics only).
-
-Returns None when numba is missing or the model or the inputs are outside what the kernels
-implement (then the "auto" method falls back to "fast").
+`_kernel_params` returns None when the model or the inputs are outside what the kernels
+implement (joints other than revolute / prismatic / continuous on one axis each, a tip frame
+on the base, disturbances other than `Sinusoid`).
 """
 
 from __future__ import annotations
 
 import logging
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import NDArray
 
 from pegasus.integration import codegen, kernels
 from pegasus.integration.plant import _Plant, _sinusoid_params
 
 logger = logging.getLogger(__name__)
 
+FloatArray = NDArray[np.float64]
+
 _SIMPLE_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
-def _kernel_params(plant: _Plant, generated: bool = False) -> tuple[Any, ...] | None:
+IntArray = NDArray[np.int64]
+
+
+class PlantArrays(NamedTuple):
+    """The plant as the kernels read it (n joints; SI units, URDF coordinates unless said).
+
+    Model: joints (n, 2) int [parent index (-1: base), kind (0 revolute, 1 prismatic)],
+    axis (n, 3), packed_flags (7,) int (for the code generator), tip_offset (3,) [m] in the
+    tip joint, chain_constants (11,) (gravity, wall normal, wall point, k, c: the generated
+    chain function's constants), supports_tip (n,) bool, inertia (n, 6, 6) (Pinocchio's
+    [f; n] convention), coordinate_maps (3, n, n) = [T, T^-1, T^-T] of q_urdf = T q,
+    friction_params (3, n), w1_params, w2_params (4, n), placement_R (n, 3, 3),
+    placement_p (n, 3) [m] in the parent; then the same by name: parent (n,) int,
+    prismatic (n,) bool, tip_joint, has_wall, generated (the chain's generated dynamics),
+    has_friction, has_w1, has_w2, identity (q_urdf = q), gravity (3,) [m/s^2],
+    wall_normal, wall_point [m], wall_stiffness [N/m], wall_damping [N s/m], T, T_inv,
+    T_inv_T, sigma0 [N m s/rad], sigma1 [N m/rad], sigma1_fc (sigma1 / Fc) of the Dahl
+    model (eqs 4-5), the Sinusoid disturbances w1 (torque) and w2 (friction) as amplitude,
+    omega, phase and offset per joint, chain_address (the generated function's address,
+    0 if none). The rest is scratch the kernels overwrite (nothing here allocates).
+    """
+
+    joints: IntArray
+    axis: FloatArray
+    packed_flags: IntArray
+    tip_offset: FloatArray
+    chain_constants: FloatArray
+    supports_tip: Any
+    inertia: FloatArray
+    coordinate_maps: FloatArray
+    friction_params: FloatArray
+    w1_params: FloatArray
+    w2_params: FloatArray
+    placement_R: FloatArray
+    placement_p: FloatArray
+    parent: IntArray
+    prismatic: Any
+    tip_joint: int
+    has_wall: bool
+    generated: bool
+    has_friction: bool
+    has_w1: bool
+    has_w2: bool
+    identity: bool
+    gravity: FloatArray
+    wall_normal: FloatArray
+    wall_point: FloatArray
+    wall_stiffness: float
+    wall_damping: float
+    T: FloatArray
+    T_inv: FloatArray
+    T_inv_T: FloatArray
+    sigma0: FloatArray
+    sigma1: FloatArray
+    sigma1_fc: FloatArray
+    w1_amplitude: FloatArray
+    w1_omega: FloatArray
+    w1_phase: FloatArray
+    w1_offset: FloatArray
+    w2_amplitude: FloatArray
+    w2_omega: FloatArray
+    w2_phase: FloatArray
+    w2_offset: FloatArray
+    chain_address: int
+    # scratch, joint vectors (n,)
+    q_urdf: FloatArray
+    v_urdf: FloatArray
+    tau_total: FloatArray
+    z_rate: FloatArray
+    a_urdf: FloatArray
+    aba_D: FloatArray
+    aba_u: FloatArray
+    tau_urdf: FloatArray
+    tau_contact: FloatArray
+    # scratch, placements: in the parent (R_parent, p_parent) and in the world
+    R_parent: FloatArray
+    R_world: FloatArray
+    p_parent: FloatArray
+    p_world: FloatArray
+    # scratch, spatial vectors per body (n, 6)
+    body_velocity: FloatArray
+    body_bias_acc: FloatArray
+    body_bias_force: FloatArray
+    aba_U: FloatArray
+    motion_subspace: FloatArray
+    body_acc: FloatArray
+    body_force: FloatArray
+    # scratch, small
+    t3: FloatArray
+    tip: FloatArray
+    w3: FloatArray
+    r3: FloatArray
+    v6: FloatArray
+    h6: FloatArray
+    pa6: FloatArray
+    ai6: FloatArray
+    a0: FloatArray
+    rot: FloatArray
+    Ia6: FloatArray
+    tip_jacobian: FloatArray
+    body_inertia: FloatArray
+    sample_info: FloatArray
+    stage_state: FloatArray
+    congruence_scratch: FloatArray
+    chain_mode: FloatArray
+
+
+def _kernel_params(plant: _Plant, generated: bool = False) -> PlantArrays | None:
     """The arrays the compiled kernels read, or None if the model or inputs are unsupported.
 
     generated: use the chain's generated dynamics (`pegasus.integration.codegen`) in the
@@ -114,26 +210,14 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> tuple[Any, ...] | 
     if plant.friction is not None:
         frc[0], frc[1], frc[2] = plant.s0, plant.s1, plant.s1_fc
     fp = np.array(frame.placement.translation, dtype=float)
-    workspace = (
-        np.zeros((9, n)),
-        np.zeros((2, n, 3, 3)),
-        np.zeros((2, n, 3)),
-        np.zeros((7, n, 6)),
-        np.zeros((9, 6)),
-        np.zeros((2, 6, 6)),
-        np.zeros((3, n)),
-        np.zeros((1, n, 6, 6)),
-        np.zeros(5),
-        np.zeros(3 * n),
-        np.zeros((6, 3, 3)),
-    )
     if not kernels.numba_available():
         return None
-    P = (ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP, *workspace)
-    chain = np.zeros(1, dtype=np.int64)
+    address = 0
     if generated:
+        # the code generator reads the packed model (P[0:13]); its scratch is not used
+        packed = (ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP)
         try:
-            chain[0] = codegen.chain_dynamics(P).address
+            address = int(codegen.chain_dynamics(packed).address)
         except Exception as exc:  # noqa: BLE001 - any failure: the generic kernels still work
             logger.warning(
                 "generated chain dynamics unavailable (%s: %s); using the generic kernels "
@@ -142,5 +226,34 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> tuple[Any, ...] | 
                 type(exc).__name__, exc,
             )
             mi[2] = 0
-    return (*P, chain, np.zeros(1))
+    has_wall = plant.wall is not None
+    has_friction = plant.friction is not None
 
+    def z(*shape: int) -> FloatArray:
+        return np.zeros(shape)
+
+    return PlantArrays(
+        ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP,
+        parent=ji[:, 0].copy(), prismatic=ji[:, 1] == 1, tip_joint=fj,
+        has_wall=has_wall, generated=bool(mi[2]), has_friction=has_friction,
+        has_w1=plant.w1 is not None, has_w2=plant.w2 is not None,
+        identity=bool(plant.identity),
+        gravity=mf[0:3].copy(), wall_normal=mf[3:6].copy(), wall_point=mf[6:9].copy(),
+        wall_stiffness=float(mf[9]), wall_damping=float(mf[10]),
+        T=Tm[0].copy(), T_inv=Tm[1].copy(), T_inv_T=Tm[2].copy(),
+        sigma0=frc[0].copy(), sigma1=frc[1].copy(), sigma1_fc=frc[2].copy(),
+        w1_amplitude=w1[0].copy(), w1_omega=w1[1].copy(), w1_phase=w1[2].copy(),
+        w1_offset=w1[3].copy(),
+        w2_amplitude=w2[0].copy(), w2_omega=w2[1].copy(), w2_phase=w2[2].copy(),
+        w2_offset=w2[3].copy(),
+        chain_address=address,
+        q_urdf=z(n), v_urdf=z(n), tau_total=z(n), z_rate=z(n), a_urdf=z(n), aba_D=z(n),
+        aba_u=z(n), tau_urdf=z(n), tau_contact=z(n),
+        R_parent=z(n, 3, 3), R_world=z(n, 3, 3), p_parent=z(n, 3), p_world=z(n, 3),
+        body_velocity=z(n, 6), body_bias_acc=z(n, 6), body_bias_force=z(n, 6),
+        aba_U=z(n, 6), motion_subspace=z(n, 6), body_acc=z(n, 6), body_force=z(n, 6),
+        t3=z(3), tip=z(3), w3=z(3), r3=z(3), v6=z(6), h6=z(6), pa6=z(6), ai6=z(6), a0=z(6),
+        rot=z(3, 3), Ia6=z(6, 6), tip_jacobian=z(3, n), body_inertia=z(n, 6, 6),
+        sample_info=z(5), stage_state=z(3 * n), congruence_scratch=z(6, 3, 3),
+        chain_mode=z(1),
+    )

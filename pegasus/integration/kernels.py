@@ -18,7 +18,7 @@ cache=True, _nrt=False)`` versions (cached on disk in ``$PEGASUS_CACHE_DIR/numba
 counting, since nothing here allocates) and keeps the Python ones under ``name + "_py"`` in
 `_KERNELS`. The kernels read the plant's parameters from the tuple P that
 `pegasus.integration.kernel_params._kernel_params` packs (its docstring gives the layout).
-When P carries a generated chain function (`pegasus.integration.codegen`, P[2][2] set), the
+When P carries a generated chain function (`pegasus.integration.codegen`, P.generated), the
 right-hand side and the sample information call it by address (`_call_chain`) for the
 kinematics, the wall and the articulated-body algorithm; the recursive kernels below are the
 generic path and the controller's model. `tests/test_fast_path.py` and
@@ -156,10 +156,10 @@ def _k_add_congruence(R: Any, p: Any, A: Any, W: Any, out: Any) -> None:
         out[5, 3 + c] += Dp[2, c] + PB[2, c] + PB[c, 2] - pap2
 
 
-def _k_base_acceleration(mf: Any, a0: Any) -> None:
+def _k_base_acceleration(gravity: Any, a0: Any) -> None:
     """Spatial acceleration of the base, [-g; 0]: gravity as a fictitious acceleration."""
     for c in range(3):
-        a0[c] = -mf[c]
+        a0[c] = -gravity[c]
         a0[3 + c] = 0.0
 
 
@@ -183,16 +183,15 @@ def _k_fk(P: Any, qu: Any) -> None:
 
     liM_i = (liR, lip) in the parent, oM_i = (oR, op) in the world.
     """
-    ji, jA, jR, jP = P[0], P[1], P[11], P[12]
-    liR, oR, lip, op = P[14][0], P[14][1], P[15][0], P[15][1]
-    rot = P[18][0, 0:3, 0:3]
-    t3 = P[17][0, 0:3]
-    n = ji.shape[0]
+    jA, jR, jP = P.axis, P.placement_R, P.placement_p
+    liR, oR, lip, op = P.R_parent, P.R_world, P.p_parent, P.p_world
+    rot, t3 = P.rot, P.t3
+    n = jA.shape[0]
     for i in range(n):
         Rp = jR[i]
         pp = jP[i]
         ax = jA[i]
-        if ji[i, 1] == 0:
+        if not P.prismatic[i]:
             _k_rot(ax, qu[i], rot)
             _mm_into(Rp, rot, liR[i])
             for m in range(3):
@@ -205,7 +204,7 @@ def _k_fk(P: Any, qu: Any) -> None:
                 t3[m] = ax[m] * qu[i]
             for m in range(3):
                 lip[i, m] = pp[m] + (Rp[m, 0] * t3[0] + Rp[m, 1] * t3[1] + Rp[m, 2] * t3[2])
-        par = ji[i, 0]
+        par = P.parent[i]
         if par < 0:
             for m in range(3):
                 oR[i, m, 0] = liR[i, m, 0]
@@ -222,8 +221,8 @@ def _k_fk(P: Any, qu: Any) -> None:
 
 def _k_tip(P: Any, tip: Any) -> None:
     """Tip frame origin in the world [m] into ``tip`` (kinematics done)."""
-    fj, fp = P[2][0], P[3]
-    oR, op = P[14][1], P[15][1]
+    fj, fp = P.tip_joint, P.tip_offset
+    oR, op = P.R_world, P.p_world
     R = oR[fj]
     for m in range(3):
         tip[m] = (R[m, 0] * fp[0] + R[m, 1] * fp[1] + R[m, 2] * fp[2]) + op[fj, m]
@@ -234,16 +233,16 @@ def _k_tip_jacobian(P: Any, tip: Any, J: Any) -> None:
 
     Kinematics and ``tip`` done.
     """
-    ji, jA, anc = P[0], P[1], P[5]
-    oR, op = P[14][1], P[15][1]
-    w, r = P[17][2, 0:3], P[17][3, 0:3]
-    n = ji.shape[0]
+    jA, anc = P.axis, P.supports_tip
+    oR, op = P.R_world, P.p_world
+    w, r = P.w3, P.r3
+    n = jA.shape[0]
     for j in range(n):
         for m in range(3):
             J[m, j] = 0.0
         if anc[j]:
             _mv_into(oR[j], jA[j], w)
-            if ji[j, 1] == 0:
+            if not P.prismatic[j]:
                 for m in range(3):
                     r[m] = tip[m] - op[j, m]
                 J[0, j] = w[1] * r[2] - w[2] * r[1]
@@ -256,32 +255,30 @@ def _k_tip_jacobian(P: Any, tip: Any, J: Any) -> None:
 
 def _k_contact_u(P: Any, qu: Any, vu: Any, tau_cu: Any) -> Any:
     """Gap [m], force [N] at (qu, vu) (URDF coordinates, kinematics done); tau_cu += J^T f."""
-    ji, mi, mf = P[0], P[2], P[4]
-    J = P[19]
-    tip = P[17][1, 0:3]
-    n = ji.shape[0]
+    J, tip, wn, wp = P.tip_jacobian, P.tip, P.wall_normal, P.wall_point
+    n = J.shape[1]
     _k_tip(P, tip)
     g = 0.0
     for m in range(3):
-        g += mf[3 + m] * (tip[m] - mf[6 + m])
+        g += wn[m] * (tip[m] - wp[m])
     if g >= 0.0:
         return g, 0.0
     _k_tip_jacobian(P, tip, J)
     rate = 0.0
-    if mf[10] > 0.0:
+    if P.wall_damping > 0.0:
         for m in range(3):
             s = 0.0
             for j in range(n):
                 s += J[m, j] * vu[j]
-            rate += mf[3 + m] * s
-    F = -mf[9] * g - mf[10] * rate
+            rate += wn[m] * s
+    F = -P.wall_stiffness * g - P.wall_damping * rate
     if F <= 0.0:
         return g, 0.0
-    if mi[1] != 0:
+    if P.has_wall:
         for j in range(n):
             s = 0.0
             for m in range(3):
-                s += J[m, j] * mf[3 + m]
+                s += J[m, j] * wn[m]
             tau_cu[j] += F * s
     return g, F
 
@@ -293,24 +290,23 @@ def _k_bodies(P: Any, vu: Any) -> None:
     rad/s], velocity-product accelerations c_i = v_i x S_i vu_i and bias forces
     p_i = v_i x* (I_i v_i), each in body i's frame (Pinocchio's conventions).
     """
-    ji, jA, inert = P[0], P[1], P[6]
-    liR, lip = P[14][0], P[15][0]
-    W6, tv = P[16], P[17]
-    vel, cb, pA, S = W6[0], W6[1], W6[2], W6[4]
-    v, h = tv[4], tv[5]
-    n = ji.shape[0]
+    jA, inert = P.axis, P.inertia
+    liR, lip = P.R_parent, P.p_parent
+    vel, cb, pA, S = P.body_velocity, P.body_bias_acc, P.body_bias_force, P.motion_subspace
+    v, h = P.v6, P.h6
+    n = jA.shape[0]
     for i in range(n):
         ax = jA[i]
         for c in range(3):
             S[i, c] = 0.0
             S[i, 3 + c] = 0.0
-        if ji[i, 1] == 0:
+        if not P.prismatic[i]:
             for c in range(3):
                 S[i, 3 + c] = ax[c]
         else:
             for c in range(3):
                 S[i, c] = ax[c]
-        par = ji[i, 0]
+        par = P.parent[i]
         if par >= 0:
             _k_motion_inv(liR[i], lip[i], vel[par], v)
         else:
@@ -346,14 +342,14 @@ def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
 
     Works in the workspace arrays of P (no allocation).
     """
-    ji, inert, mf = P[0], P[6], P[4]
-    W6, W66, tv, tm, W3 = P[16], P[20], P[17], P[18], P[23]
-    liR, lip = P[14][0], P[15][0]
-    cb, pA, U, S, acc = W6[1], W6[2], W6[3], W6[4], W6[5]
-    IA = W66[0]
-    D, uu = P[13][5], P[13][6]
-    v, pa, ai, a0 = tv[4], tv[6], tv[7], tv[8]
-    Ia = tm[1]
+    ji, inert, W3 = P.parent, P.inertia, P.congruence_scratch
+    liR, lip = P.R_parent, P.p_parent
+    cb, pA, U, S, acc = (P.body_bias_acc, P.body_bias_force, P.aba_U, P.motion_subspace,
+                         P.body_acc)
+    IA = P.body_inertia
+    D, uu = P.aba_D, P.aba_u
+    v, pa, ai, a0 = P.v6, P.pa6, P.ai6, P.a0
+    Ia = P.Ia6
     n = ji.shape[0]
     _k_bodies(P, vu)
     for i in range(n):
@@ -367,7 +363,7 @@ def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
         D[i] = Di
         ui = tauu[i] - _dot(S[i], pA[i])
         uu[i] = ui
-        par = ji[i, 0]
+        par = ji[i]
         if par >= 0:
             for a in range(6):
                 for c in range(6):
@@ -380,9 +376,9 @@ def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
             _k_force_act(liR[i], lip[i], pa, v)
             for a in range(6):
                 pA[par, a] += v[a]
-    _k_base_acceleration(mf, a0)
+    _k_base_acceleration(P.gravity, a0)
     for i in range(n):
-        par = ji[i, 0]
+        par = ji[i]
         ap = a0 if par < 0 else acc[par]
         _k_motion_inv(liR[i], lip[i], ap, ai)
         for c in range(6):
@@ -399,15 +395,15 @@ def _k_nle(P: Any, out: Any) -> None:
     Recursive Newton-Euler with zero joint acceleration (Pinocchio's nonLinearEffects);
     `_k_fk` and `_k_bodies` done. Gravity enters as the base acceleration -g.
     """
-    ji, inert, mf = P[0], P[6], P[4]
-    W6, tv = P[16], P[17]
-    liR, lip = P[14][0], P[15][0]
-    cb, pA, S, acc, f = W6[1], W6[2], W6[4], W6[5], W6[6]
-    a0, h6 = tv[8], tv[5]
+    ji, inert = P.parent, P.inertia
+    liR, lip = P.R_parent, P.p_parent
+    cb, pA, S, acc, f = (P.body_bias_acc, P.body_bias_force, P.motion_subspace, P.body_acc,
+                         P.body_force)
+    a0, h6 = P.a0, P.h6
     n = ji.shape[0]
-    _k_base_acceleration(mf, a0)
+    _k_base_acceleration(P.gravity, a0)
     for i in range(n):
-        par = ji[i, 0]
+        par = ji[i]
         ap = a0 if par < 0 else acc[par]
         _k_motion_inv(liR[i], lip[i], ap, acc[i])
         for c in range(6):
@@ -417,7 +413,7 @@ def _k_nle(P: Any, out: Any) -> None:
             f[i, c] += pA[i, c]
     for i in range(n - 1, -1, -1):
         out[i] = _dot(S[i], f[i])
-        par = ji[i, 0]
+        par = ji[i]
         if par >= 0:
             _k_force_act(liR[i], lip[i], f[i], h6)
             for c in range(6):
@@ -429,12 +425,11 @@ def _k_crba(P: Any, M: Any) -> None:
 
     Composite rigid-body algorithm; `_k_fk` and `_k_bodies` done (uses S).
     """
-    ji, inert = P[0], P[6]
-    W6, W66, tv, W3 = P[16], P[20], P[17], P[23]
-    liR, lip = P[14][0], P[15][0]
-    S = W6[4]
-    Ic = W66[0]
-    F, G = tv[4], tv[5]
+    ji, inert, W3 = P.parent, P.inertia, P.congruence_scratch
+    liR, lip = P.R_parent, P.p_parent
+    S = P.motion_subspace
+    Ic = P.body_inertia
+    F, G = P.v6, P.h6
     n = ji.shape[0]
     for i in range(n):
         for a in range(6):
@@ -444,14 +439,14 @@ def _k_crba(P: Any, M: Any) -> None:
         _mv_into(Ic[i], S[i], F)
         M[i, i] = _dot(S[i], F)
         j = i
-        while ji[j, 0] >= 0:
+        while ji[j] >= 0:
             _k_force_act(liR[j], lip[j], F, G)
             for c in range(6):
                 F[c] = G[c]
-            j = ji[j, 0]
+            j = ji[j]
             M[i, j] = _dot(S[j], F)
             M[j, i] = M[i, j]
-        par = ji[i, 0]
+        par = ji[i]
         if par >= 0:
             _k_add_congruence(liR[i], lip[i], Ic[i], W3, Ic[par])
 
@@ -477,7 +472,7 @@ def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
     Python controller, so the same torque to rounding.
     """
     plant = p.plant
-    T = plant[7][0]  # q_urdf = T q
+    T = plant.T  # q_urdf = T q
     q, v, z = m.q, m.v, m.z
     n = q.shape[0]
     qd, lam, mu, nu, beta, sigma0, phi = p.q_d, p.lambda_, p.mu, p.nu, p.beta, p.sigma0, p.phi
@@ -540,7 +535,7 @@ def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
             inner[i] = nu[i] * x2[i] + mu[i] * x3[i] - uinf[i] + lam[i] * s[i]
         if p.beta_in_acceleration:
             inner[i] = inner[i] + beta[i] * sw[i]
-    ident = plant[2][6] != 0
+    ident = plant.identity
     if ident:
         for i in range(n):
             qu[i] = q[i]
@@ -609,70 +604,69 @@ def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
 
 def _k_rhs(P: Any, t: float, y: Any, tau: Any, out: Any) -> None:
     """The plant's right-hand side (same equations as `_Plant.rhs`) into ``out``."""
-    ji, mi, Tm, frc, w1p, w2p = P[0], P[2], P[7], P[8], P[9], P[10]
-    wv = P[13]
-    qu, vu, tm, dz, au, tauu = wv[0], wv[1], wv[2], wv[3], wv[4], wv[7]
-    n = ji.shape[0]
+    qu, vu, tm, dz, au, tauu = P.q_urdf, P.v_urdf, P.tau_total, P.z_rate, P.a_urdf, P.tau_urdf
+    n = qu.shape[0]
     for m in range(n):
         tm[m] = tau[m]
         dz[m] = 0.0
-    if mi[4] != 0:
+    if P.has_w1:
         for m in range(n):
-            tm[m] += w1p[0, m] * math.sin(w1p[1, m] * t + w1p[2, m]) + w1p[3, m]
-    if mi[3] != 0:
+            tm[m] += P.w1_amplitude[m] * math.sin(P.w1_omega[m] * t + P.w1_phase[m]) \
+                + P.w1_offset[m]
+    if P.has_friction:
         for m in range(n):
             vm = y[n + m]
-            tm[m] -= frc[0, m] * vm + y[2 * n + m]
-            dz[m] = frc[1, m] * vm - frc[2, m] * abs(vm) * y[2 * n + m]
-        if mi[5] != 0:
+            tm[m] -= P.sigma0[m] * vm + y[2 * n + m]
+            dz[m] = P.sigma1[m] * vm - P.sigma1_fc[m] * abs(vm) * y[2 * n + m]
+        if P.has_w2:
             for m in range(n):
-                dz[m] += w2p[0, m] * math.sin(w2p[1, m] * t + w2p[2, m]) + w2p[3, m]
-    if mi[6] != 0:
+                dz[m] += P.w2_amplitude[m] * math.sin(P.w2_omega[m] * t + P.w2_phase[m]) \
+                    + P.w2_offset[m]
+    if P.identity:
         for m in range(n):
             qu[m] = y[m]
             vu[m] = y[n + m]
             tauu[m] = tm[m]
     else:
-        _mv_into(Tm[0], y[0:n], qu)
-        _mv_into(Tm[0], y[n : 2 * n], vu)
-        _mv_into(Tm[2], tm, tauu)
-    if mi[2] != 0:
+        _mv_into(P.T, y[0:n], qu)
+        _mv_into(P.T, y[n : 2 * n], vu)
+        _mv_into(P.T_inv_T, tm, tauu)
+    if P.generated:
         # the chain's generated kinematics, contact and ABA (`pegasus.integration.codegen`)
-        mode = P[25]
+        mode = P.chain_mode
         mode[0] = 1.0
-        _call_chain(P[24][0], qu, vu, tauu, P[4], mode, au, P[21])  # info: scratch here
+        _call_chain(P.chain_address, qu, vu, tauu, P.chain_constants, mode, au,
+                    P.sample_info)  # info: scratch here
     else:
         _k_fk(P, qu)
-        if mi[1] != 0:
+        if P.has_wall:
             _k_contact_u(P, qu, vu, tauu)
         _k_aba(P, qu, vu, tauu, au)
     for m in range(n):
         out[m] = y[n + m]
         out[2 * n + m] = dz[m]
-    if mi[6] != 0:
+    if P.identity:
         for m in range(n):
             out[n + m] = au[m]
     else:
-        _mv_into(Tm[1], au, out[n : 2 * n])
+        _mv_into(P.T_inv, au, out[n : 2 * n])
 
 
 def _k_sample_info(P: Any, y: Any, out: Any) -> None:
     """[gap, force, tip_x, tip_y, tip_z] at the state y."""
-    ji, mi, Tm = P[0], P[2], P[7]
-    wv = P[13]
-    qu, vu, tc = wv[0], wv[1], wv[8]
-    n = ji.shape[0]
-    if mi[6] != 0:
+    qu, vu, tc = P.q_urdf, P.v_urdf, P.tau_contact
+    n = qu.shape[0]
+    if P.identity:
         for m in range(n):
             qu[m] = y[m]
             vu[m] = y[n + m]
     else:
-        _mv_into(Tm[0], y[0:n], qu)
-        _mv_into(Tm[0], y[n : 2 * n], vu)
-    if mi[2] != 0:
-        mode = P[25]
+        _mv_into(P.T, y[0:n], qu)
+        _mv_into(P.T, y[n : 2 * n], vu)
+    if P.generated:
+        mode = P.chain_mode
         mode[0] = 0.0
-        _call_chain(P[24][0], qu, vu, tc, P[4], mode, wv[4], out)
+        _call_chain(P.chain_address, qu, vu, tc, P.chain_constants, mode, P.a_urdf, out)
         g, F = out[0], out[1]
     else:
         _k_fk(P, qu)
@@ -680,12 +674,12 @@ def _k_sample_info(P: Any, y: Any, out: Any) -> None:
             tc[m] = 0.0
         g, F = _k_contact_u(P, qu, vu, tc)
         _k_tip(P, out[2:5])
-    out[0] = g if mi[1] != 0 else math.inf
-    out[1] = F if mi[1] != 0 else 0.0
+    out[0] = g if P.has_wall else math.inf
+    out[1] = F if P.has_wall else 0.0
 
 
 def _k_gap(P: Any, y: Any) -> float:
-    info = P[21]
+    info = P.sample_info
     _k_sample_info(P, y, info)
     return float(info[0])
 
@@ -696,7 +690,7 @@ def _k_dp(P: Any, t: float, y: Any, f0: Any, h: float, tau: Any, rtol: float, at
     N = y.shape[0]
     for m in range(N):
         K[0, m] = f0[m]
-    yi = P[22]
+    yi = P.stage_state
     for i in range(1, 7):
         for m in range(N):
             s = 0.0
@@ -780,8 +774,7 @@ def _k_advance(P: Any, t: float, y: Any, f0: Any, h: float, h_max: float, t_next
     ctr = [steps, rejected, reversals, evaluations].
     """
     n = y.shape[0] // 3
-    has_wall = P[2][1] != 0
-    has_friction = P[2][3] != 0
+    has_wall, has_friction = P.has_wall, P.has_friction
     ynew, fnew, K = ws[0], ws[1], ws[2]
     retrying = False
     h_resume = h
@@ -951,7 +944,7 @@ _KERNEL_NAMES = (
 _KERNELS: dict[str, Any] = {}
 _INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_force_act", "_k_motion_inv",
            "_k_rot_block", "_k_add_congruence",
-           "_k_base_acceleration", "_k_rot", "_k_tip")
+           "_k_base_acceleration", "_k_rot", "_k_tip", "_k_rhs", "_k_gap")
 
 
 
