@@ -575,8 +575,7 @@ class _Run:
         self.rec.add(plant, t, y, self.tau,
                      sample_info=self.sinfo if self.kern is not None else None)
         if self.ck is not None:
-            if self.ck.has_telemetry():
-                self.rec.add_telemetry_row(t, self.ck.tele)
+            self.ck.record_telemetry(self.rec, np.array([t]), self.ck.tele[None, :])
         else:
             self.rec.add_telemetry(t, ctrl.telemetry())
         t_next = min(self.t0 + (k + 1) * self.Ts, self.t_end)
@@ -758,8 +757,7 @@ class _Run:
             if not self.in_contact:
                 self.max_gap_since_release = mg
             self.rec.add_rows(*(a[:rows] for a in out[:4]))
-            if ck.has_telemetry():
-                self.rec.add_telemetry_rows(out[0][:rows], out[4][:rows])
+            ck.record_telemetry(self.rec, out[0][:rows], out[4][:rows])
             self.info["control_samples"] += rows
             self.tau = ck.u.copy()
             self.plant.tau = self.tau

@@ -119,3 +119,33 @@ def test_bad_params_and_law_are_typed_errors() -> None:
 
 def test_sample_fields_are_the_documented_ones() -> None:
     assert Sample._fields == ("t", "q", "v", "z", "contact_force", "sample_time")
+
+
+@pytest.mark.parametrize("robot_name", ["pegasus", "ur5"])
+def test_pd_baseline_is_the_compiled_law_and_equals_pinocchio(robot_name: str) -> None:
+    """`PDGravityController.torque` runs `_k_pd`: G(q) from the kernels equals Pinocchio's."""
+    from pegasus.control.baselines import PDGravityController
+
+    robot = (SETUP.robot if robot_name == "pegasus"
+             else pegasus.RobotModel.from_example_robot_data("ur5", "tool0"))
+    n = robot.n
+    rng = np.random.default_rng(3)
+    q_d = rng.uniform(-1, 1, n)
+    kp, kd = rng.uniform(5, 50, n), rng.uniform(0.5, 5, n)
+    ctrl = PDGravityController(robot, q_d, kp, kd, mode="full")
+    for _ in range(10):
+        q, v = rng.uniform(-2, 2, n), rng.uniform(-3, 3, n)
+        m = Measurement(0.0, q, v, np.zeros(n), 0.0, 1e-3)
+        ctrl.reset(m)
+        assert ctrl._kernel is not None
+        tau = ctrl.torque(m)
+        ref = robot.gravity_torque(q) - kp * (q - q_d) - kd * v
+        scale = max(1.0, float(np.max(np.abs(ref))))
+        np.testing.assert_allclose(tau, ref, atol=1e-12 * scale)  # two ways to sum RNEA terms
+        np.testing.assert_array_equal(ctrl.telemetry()["x3_hat"], v)
+
+
+def test_pd_baseline_runs_in_the_compiled_loop() -> None:
+    run = pegasus.run_scenario(pegasus.paper_scenario(), controller="pd", duration=0.5)
+    assert run.result.info["controller"] == "compiled"
+    assert run.result.telemetry["x3_hat"].shape == (len(run.result.telemetry["t"]), 3)

@@ -19,7 +19,7 @@ x2 = q - q_d, x3 = v (true or estimated, `JointStateEstimator`).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -72,19 +72,36 @@ class PDGravityController(Controller):
         if wall is not None and force_ref > 0:
             self.tau_ff = -robot.tip_jacobian(self.q_d).T @ (float(force_ref) * wall.n)
         self._tele: dict[str, FloatArray] = {}
+        self._kernel: Any = None  # the compiled law, packed at reset
 
     def reset(self, measurement: Measurement) -> None:
-        """Start the velocity estimate."""
+        """Start the velocity estimate; pack the compiled law (`kernels._k_pd`)."""
+        from pegasus.integration.controller_params import _PdKernel
+
         self._estimator.reset(measurement)
+        self._kernel = _PdKernel.pack(self)
 
     def torque(self, measurement: Measurement) -> FloatArray:
-        """Tau = G(q) - Kp (q - q_d) - Kd v + tau_ff [N m], shape (n,)."""
-        q = measurement.q
-        x3, _ = self._estimator.update(measurement)
-        self._tele = {"x3_hat": x3}
-        return np.asarray(
-            self.robot.gravity_torque(q) - self.kp * (q - self.q_d) - self.kd * x3 + self.tau_ff
-        )
+        """Tau = G(q) - Kp (q - q_d) - Kd v + tau_ff [N m], shape (n,).
+
+        The compiled law `pegasus.integration.kernels._k_pd`, the same function the compiled
+        sample loop calls (a robot the kernels do not support: the same formula with
+        Pinocchio's G(q)).
+        """
+        from pegasus.control.compiled import sample_of
+
+        q = _measured("measurement.q", measurement.q, self.n)
+        if self._estimator.mode == "full":
+            _measured("measurement.v", measurement.v, self.n)
+        k = self._kernel
+        if k is None:
+            x3, _ = self._estimator.update(measurement)
+            self._tele = {"x3_hat": x3}
+            return np.asarray(self.robot.gravity_torque(q) - self.kp * (q - self.q_d)
+                              - self.kd * x3 + self.tau_ff)
+        k.step(sample_of(measurement))
+        self._tele = {"x3_hat": k.tele.copy()}
+        return k.u.copy()
 
     def telemetry(self) -> dict[str, FloatArray]:
         """The velocity used at the last sample."""

@@ -112,10 +112,20 @@ class CompiledController(Controller):
 
 
 def sample_of(m: Measurement) -> Sample:
-    """The `Sample` of a Python `Measurement` (float64 arrays, as the compiled loop gives)."""
-    return Sample(float(m.t), np.asarray(m.q, dtype=float), np.asarray(m.v, dtype=float),
-                  np.asarray(m.friction_state, dtype=float), float(m.contact_force),
-                  float(m.sample_time))
+    """The `Sample` of a Python `Measurement` (float64 arrays, as the compiled loop gives).
+
+    A v or friction_state that is not an array like q (an output-feedback measurement may
+    leave them out) is given as zeros: an output-feedback law must not read them.
+    """
+    q = np.ascontiguousarray(m.q, dtype=float)
+
+    def like_q(x: Any) -> FloatArray:
+        if x is None or np.shape(x) != q.shape:
+            return np.zeros_like(q)
+        return np.ascontiguousarray(x, dtype=float)
+
+    return Sample(float(m.t), q, like_q(m.v), like_q(m.friction_state),
+                  float(m.contact_force), float(m.sample_time))
 
 
 def _as_compiled(law: Any) -> Any:

@@ -105,6 +105,30 @@ class SmcParams(NamedTuple):
     telemetry: FloatArray
 
 
+class PdParams(NamedTuple):
+    """`PDGravityController` compiled (`pegasus.integration.kernels._k_pd`).
+
+    plant: the controller's robot packed for the kernels; q_d [rad], kp [N m/rad], kd
+    [N m s/rad], tau_ff [N m] (n,); output_mode; diff_pole, diff_ts [s] of the filtered
+    difference; scratch x3, q_urdf, zero, h_urdf, g (n,); telemetry (n,): x3.
+    """
+
+    plant: Any
+    q_d: FloatArray
+    kp: FloatArray
+    kd: FloatArray
+    tau_ff: FloatArray
+    output_mode: bool
+    diff_pole: float
+    diff_ts: float
+    x3: FloatArray
+    q_urdf: FloatArray
+    zero: FloatArray
+    h_urdf: FloatArray
+    g: FloatArray
+    telemetry: FloatArray
+
+
 class _LawKernel:
     """A compiled law as the sample loop calls it: ``law(params, state, sample, u)``."""
 
@@ -120,10 +144,13 @@ class _LawKernel:
     @classmethod
     def of(cls, ctrl: Any) -> _LawKernel | None:
         """The kernel of a compiled controller (after its `reset`), or None (Python)."""
+        from pegasus.control.baselines import PDGravityController
         from pegasus.control.compiled import CompiledController
 
         if isinstance(ctrl, CompiledController):
             return cls(ctrl.law, ctrl.params, ctrl.state, ctrl.tele, ctrl.n)
+        if type(ctrl) is PDGravityController and "torque" not in vars(ctrl):
+            return ctrl._kernel
         return _SmcKernel.pack(ctrl)
 
     def step(self, sample: Any) -> None:
@@ -133,8 +160,15 @@ class _LawKernel:
     def store(self) -> None:
         """Write the state back into the controller object (a user's law: shared already)."""
 
-    def has_telemetry(self) -> bool:
-        return self.tele.shape[0] > 0
+    #: names of the n-wide telemetry columns the law writes into ``tele`` (none: a user's law)
+    telemetry_keys: tuple[str, ...] = ()
+
+    def record_telemetry(self, rec: Any, t: FloatArray, rows: FloatArray) -> None:
+        """Record telemetry rows (K, len(tele)) at the times t (K,)."""
+        n = self.n
+        if self.telemetry_keys:
+            rec.add_telemetry_columns(
+                t, {k: rows[:, j * n : (j + 1) * n] for j, k in enumerate(self.telemetry_keys)})
 
 
 class _SmcKernel(_LawKernel):
@@ -146,6 +180,10 @@ class _SmcKernel(_LawKernel):
         super().__init__(_compiled()["_k_smc"], params, np.zeros(7 * ctrl.n),
                          params.telemetry, ctrl.n)
         self.ctrl = ctrl
+
+    def record_telemetry(self, rec: Any, t: FloatArray, rows: FloatArray) -> None:
+        """The law's row layout [s, u_inf, x3_hat, x4_hat, F] (`split_telemetry`)."""
+        rec.add_telemetry_rows(t, rows)
 
     @staticmethod
     def supported(ctrl: Any) -> bool:
@@ -252,3 +290,35 @@ class _SmcKernel(_LawKernel):
         if c.attenuator is not None:
             c.attenuator._xi = cs[5 * n : 7 * n].copy()
         c._tele = self.telemetry()
+
+
+class _PdKernel(_LawKernel):
+    """A `PDGravityController` as `_k_pd`: the controller's own torque runs this kernel."""
+
+    @classmethod
+    def pack(cls, ctrl: Any) -> _PdKernel | None:
+        """Pack ``ctrl`` after its estimator's reset, or None if the robot is unsupported."""
+        from pegasus.integration.kernels import _compiled
+
+        Pc = _kernel_params(_Plant(ctrl.robot, None, None, None, None))
+        if Pc is None:
+            return None
+        n = ctrl.n
+        est = ctrl._estimator
+        output = est.mode == "output"
+        diff = est._diff
+        params = PdParams(
+            plant=Pc, q_d=np.array(ctrl.q_d, dtype=float), kp=np.array(ctrl.kp, dtype=float),
+            kd=np.array(ctrl.kd, dtype=float), tau_ff=np.array(ctrl.tau_ff, dtype=float),
+            output_mode=output,
+            diff_pole=float(diff._a) if output else 0.0,
+            diff_ts=float(diff._ts) if output else 0.0,
+            x3=np.zeros(n), q_urdf=np.zeros(n), zero=np.zeros(n), h_urdf=np.zeros(n),
+            g=np.zeros(n), telemetry=np.zeros(n),
+        )
+        state = np.zeros(2 * n)
+        if output:
+            state[0:n], state[n:] = diff._q_prev, diff._v
+        return cls(_compiled()["_k_pd"], params, state, params.telemetry, n)
+
+    telemetry_keys = ("x3_hat",)

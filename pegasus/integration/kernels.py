@@ -602,6 +602,48 @@ def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
     tele[4 * n] = F
 
 
+def _k_pd(p: Any, state: Any, m: Any, u: Any) -> None:
+    """One sample of `PDGravityController`: u = G(q) - Kp (q - q_d) - Kd x3 + tau_ff [N m].
+
+    The door signature of `pegasus.control.compiled`. p: `PdParams` (the controller's model
+    ``p.plant``, gains, feed-forward, the filtered difference's pole and sample time,
+    scratch); state [q_prev, v_hat] (2 n,) of the filtered difference (output mode); x3 is
+    m.v in full mode. Writes p.telemetry (n,): x3.
+    """
+    plant = p.plant
+    q = m.q
+    n = q.shape[0]
+    x3, qu, zero, hu, g = p.x3, p.q_urdf, p.zero, p.h_urdf, p.g
+    qprev = state[0:n]
+    vh = state[n : 2 * n]
+    if p.output_mode:
+        for i in range(n):
+            diff = (q[i] - qprev[i]) / p.diff_ts
+            vh[i] = p.diff_pole * vh[i] + (1.0 - p.diff_pole) * diff
+            qprev[i] = q[i]
+            x3[i] = vh[i]
+    else:
+        for i in range(n):
+            x3[i] = m.v[i]
+    # G(q) = T^T g_urdf(T q): the recursive Newton-Euler terms at zero velocity
+    if plant.identity:
+        for i in range(n):
+            qu[i] = q[i]
+    else:
+        _mv_into(plant.T, q, qu)
+    _k_fk(plant, qu)
+    _k_bodies(plant, zero)
+    _k_nle(plant, hu)
+    if plant.identity:
+        for i in range(n):
+            g[i] = hu[i]
+    else:
+        _mtv_into(plant.T, hu, g)
+    for i in range(n):
+        u[i] = g[i] - p.kp[i] * (q[i] - p.q_d[i]) - p.kd[i] * x3[i] + p.tau_ff[i]
+        p.telemetry[i] = x3[i]
+
+
 def _k_rhs(P: Any, t: float, y: Any, tau: Any, out: Any) -> None:
     """The plant's right-hand side (same equations as `_Plant.rhs`) into ``out``."""
     qu, vu, tm, dz, au, tauu = P.q_urdf, P.v_urdf, P.tau_total, P.z_rate, P.a_urdf, P.tau_urdf
@@ -936,7 +978,7 @@ _KERNEL_NAMES = (
     "_k_rot_block", "_k_add_congruence", "_k_base_acceleration",
     "_k_rot", "_k_fk", "_k_tip",
     "_k_tip_jacobian", "_k_contact_u", "_k_bodies", "_k_aba", "_k_nle", "_k_crba", "_k_sign",
-    "_k_smc", "_k_rhs", "_k_sample_info",
+    "_k_smc", "_k_pd", "_k_rhs", "_k_sample_info",
     "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_interval", "_k_samples",
 
     "_k_check",
@@ -1003,14 +1045,18 @@ def _compiled() -> dict[str, Any]:
 
 
 _LOOPS: dict[Any, Any] = {}
+_BUILTIN_LAWS = ("_k_pd",)  # laws of pegasus besides `_k_smc` whose loops are disk-cached
 
 
 def samples_loop(law: Any) -> Any:
     """`_k_samples` calling ``law`` (a numba function): compiled once per law and process.
 
     The paper's law gets the module's own, disk-cached `_k_samples`. For any other law the
-    loop is the same code with ``_law`` bound to it, compiled in memory (numba's disk cache
-    cannot key a function by the law it calls, and would add files at every run).
+    loop is the same code with ``_law`` bound to it. pegasus' own laws (`_BUILTIN_LAWS`, with
+    parameter types of their own, which key their entries of the shared disk cache) are
+    cached; a user's law is compiled in memory: numba's cache keys a loop by its argument
+    types, not by the law it calls, so a cached loop could run another law of the same
+    parameter type.
     """
     kern = _compiled()
     if law is kern["_k_smc"]:
@@ -1018,10 +1064,14 @@ def samples_loop(law: Any) -> Any:
     loop = _LOOPS.get(law)
     if loop is None:
         numba = importlib.import_module("numba")
+        from pegasus.integration._numba_cache import kernel_cache_ok
+
+        builtin = any(law is kern[name] for name in _BUILTIN_LAWS)
         src = kern["_k_samples_py"]
         fn = types.FunctionType(src.__code__, {**globals(), "_law": law}, "_k_samples")
         fn.__doc__ = src.__doc__
-        loop = numba.njit(cache=False, nogil=True, **_no_nrt())(fn)
+        cache = builtin and kernel_cache_ok()
+        loop = numba.njit(cache=cache, nogil=True, **_no_nrt())(fn)
         _LOOPS[law] = loop
     return loop
 

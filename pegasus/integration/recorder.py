@@ -117,6 +117,12 @@ class _Recorder:
         for k, val in values.items():
             self.tele.setdefault(k, []).append(np.array(val, dtype=float, copy=True))
 
+    def add_telemetry_columns(self, t: FloatArray, columns: dict[str, FloatArray]) -> None:
+        """Named telemetry of a compiled law in bulk: times (K,), each column (K, n)."""
+        self.tele_t.extend(t.copy())
+        for k, rows in columns.items():
+            self.tele.setdefault(k, []).extend(np.array(rows, dtype=float, copy=True))
+
     def add_telemetry_row(self, t: float, row: FloatArray) -> None:
         """Telemetry of the compiled controller: [s, u_inf, x3_hat, x4_hat, F] (4 n + 1,)."""
         self.add_telemetry_rows(np.array([t]), row[None, :])
