@@ -45,6 +45,9 @@ def _cold() -> None:
         root = Path(d)
         shutil.copytree(Path(pegasus.__file__).parent, root / "pegasus",
                         ignore=shutil.ignore_patterns("__pycache__"))
+        urdf = Path(pegasus.__file__).parents[1] / "urdf"  # a checkout keeps it beside
+        if urdf.is_dir():
+            shutil.copytree(urdf, root / "urdf")
         env = dict(os.environ, PYTHONPATH=str(root), PEGASUS_CACHE_DIR=str(root / "cache"))
 
         def once(method: str) -> float:
@@ -84,8 +87,11 @@ def main() -> None:
     print(f"(g) import pegasus median "
           f"{_median_cmd([sys.executable, '-c', 'import pegasus']):.3f} s")
     exe = shutil.which("pegasus") or str(Path(sys.executable).with_name("pegasus"))
+    # a checkout without the console script (pegasus not installed): the same entry point
+    cli = [exe] if Path(exe).exists() else [sys.executable, "-m", "pegasus.cli"]
     for sub in ("model", "simulate"):
-        print(f"(g) pegasus {sub} --help median {_median_cmd([exe, sub, '--help']):.3f} s")
+        print(f"(g) {' '.join(Path(c).name for c in cli)} {sub} --help median "
+              f"{_median_cmd([*cli, sub, '--help']):.3f} s")
     if "--cold" in sys.argv[1:]:
         _cold()
 
