@@ -149,3 +149,24 @@ def test_pd_baseline_runs_in_the_compiled_loop() -> None:
     run = pegasus.run_scenario(pegasus.paper_scenario(), controller="pd", duration=0.5)
     assert run.result.info["controller"] == "compiled"
     assert run.result.telemetry["x3_hat"].shape == (len(run.result.telemetry["t"]), 3)
+
+
+def test_a_users_law_is_not_announced_as_the_once_per_install_compile(monkeypatch: Any) -> None:
+    """The loop made for a user's law compiles in every process: no "once" message for it."""
+    import io
+
+    from pegasus.integration import compile_clock
+
+    @numba.njit
+    def zero_law(p: Any, state: Any, sample: Any, tau: Any) -> None:
+        for i in range(tau.shape[0]):
+            tau[i] = 0.0
+
+    # the kernels compiled or loaded first (on a cold cache they are announced, rightly)
+    _run(CompiledController(pd_law, _gains(False), n=3, state=np.concatenate([Q0, [0.0]])))
+    monkeypatch.setattr(compile_clock, "_announced", compile_clock.threading.Event())
+    err = io.StringIO()
+    monkeypatch.setattr(compile_clock.sys, "stderr", err)
+    res = _run(CompiledController(zero_law, _gains(False), n=3))
+    assert res.info["controller"] == "compiled" and res.info["compile_time_s"] > 0.0
+    assert "compiling kernels once" not in err.getvalue()

@@ -7,7 +7,8 @@ holds its compiler lock (compiling, or loading compiled code from the cache), so
 simulator can report that time separately (``info["compile_time_s"]``) and subtract it from
 ``info["wall_time_s"]``. When numba really compiles (a cache miss, numba's
 ``numba:compile`` event), the first time in a process it says so once on stderr:
-``pegasus: compiling kernels once (about 20 s) ...``.
+``pegasus: compiling kernels once (about 20 s) ...`` (not for the functions registered
+with `quiet`: a user's compiled law and its sample loop, compiled in every process).
 
 Without numba imported, `measure` measures nothing (0 s).
 """
@@ -26,6 +27,14 @@ from typing import Any
 COLD_COMPILE_ESTIMATE_S = 20
 
 _announced = threading.Event()
+# numba functions compiled in every process (a user's compiled law and the sample loop made
+# for it): their compilation is not the once-per-install one the message speaks of
+_QUIET: set[int] = set()
+
+
+def quiet(dispatcher: Any) -> None:
+    """Do not announce the compilation of ``dispatcher`` (compiled anew in every process)."""
+    _QUIET.add(id(dispatcher))
 
 
 class CompileTime:
@@ -86,7 +95,10 @@ def measure() -> Iterator[CompileTime]:
 
     class _Compile(ev.Listener):  # type: ignore[name-defined]
         def on_start(self, event: Any) -> None:
-            announce()
+            data = getattr(event, "data", None)
+            disp = data.get("dispatcher") if isinstance(data, dict) else None
+            if id(disp) not in _QUIET:
+                announce()
 
         def on_end(self, event: Any) -> None:
             pass

@@ -1072,6 +1072,11 @@ def samples_loop(law: Any) -> Any:
         fn.__doc__ = src.__doc__
         cache = builtin and kernel_cache_ok()
         loop = numba.njit(cache=cache, nogil=True, **_no_nrt())(fn)
+        if not builtin:
+            from pegasus.integration import compile_clock
+
+            compile_clock.quiet(loop)
+            compile_clock.quiet(law)
         _LOOPS[law] = loop
     return loop
 
