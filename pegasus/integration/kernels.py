@@ -18,7 +18,7 @@ cache=True, _nrt=False)`` versions (cached on disk in ``$PEGASUS_CACHE_DIR/numba
 counting, since nothing here allocates) and keeps the Python ones under ``name + "_py"`` in
 `_KERNELS`. The kernels read the plant's parameters from the tuple P that
 `pegasus.integration.kernel_params._kernel_params` packs (its docstring gives the layout).
-When P carries a generated chain function (`pegasus.integration.codegen`, P[2][2] set), the
+When P carries a generated chain function (`pegasus.integration.codegen`, P.generated), the
 right-hand side and the sample information call it by address (`_call_chain`) for the
 kinematics, the wall and the articulated-body algorithm; the recursive kernels below are the
 generic path and the controller's model. `tests/test_fast_path.py` and
@@ -29,8 +29,10 @@ from __future__ import annotations
 
 import importlib
 import math
+import types
 from typing import Any
 
+from pegasus.control.compiled import Sample
 from pegasus.integration.tableau import _B, _C, _DP_A, _E
 
 _ST_DONE, _ST_CROSS, _ST_UNDERFLOW, _ST_NONFINITE, _ST_SPEED, _ST_BUDGET = 0, 1, 2, 3, 4, 5
@@ -154,10 +156,10 @@ def _k_add_congruence(R: Any, p: Any, A: Any, W: Any, out: Any) -> None:
         out[5, 3 + c] += Dp[2, c] + PB[2, c] + PB[c, 2] - pap2
 
 
-def _k_base_acceleration(mf: Any, a0: Any) -> None:
+def _k_base_acceleration(gravity: Any, a0: Any) -> None:
     """Spatial acceleration of the base, [-g; 0]: gravity as a fictitious acceleration."""
     for c in range(3):
-        a0[c] = -mf[c]
+        a0[c] = -gravity[c]
         a0[3 + c] = 0.0
 
 
@@ -181,16 +183,15 @@ def _k_fk(P: Any, qu: Any) -> None:
 
     liM_i = (liR, lip) in the parent, oM_i = (oR, op) in the world.
     """
-    ji, jA, jR, jP = P[0], P[1], P[11], P[12]
-    liR, oR, lip, op = P[14][0], P[14][1], P[15][0], P[15][1]
-    rot = P[18][0, 0:3, 0:3]
-    t3 = P[17][0, 0:3]
-    n = ji.shape[0]
+    jA, jR, jP = P.axis, P.placement_R, P.placement_p
+    liR, oR, lip, op = P.R_parent, P.R_world, P.p_parent, P.p_world
+    rot, t3 = P.rot, P.t3
+    n = jA.shape[0]
     for i in range(n):
         Rp = jR[i]
         pp = jP[i]
         ax = jA[i]
-        if ji[i, 1] == 0:
+        if not P.prismatic[i]:
             _k_rot(ax, qu[i], rot)
             _mm_into(Rp, rot, liR[i])
             for m in range(3):
@@ -203,7 +204,7 @@ def _k_fk(P: Any, qu: Any) -> None:
                 t3[m] = ax[m] * qu[i]
             for m in range(3):
                 lip[i, m] = pp[m] + (Rp[m, 0] * t3[0] + Rp[m, 1] * t3[1] + Rp[m, 2] * t3[2])
-        par = ji[i, 0]
+        par = P.parent[i]
         if par < 0:
             for m in range(3):
                 oR[i, m, 0] = liR[i, m, 0]
@@ -220,8 +221,8 @@ def _k_fk(P: Any, qu: Any) -> None:
 
 def _k_tip(P: Any, tip: Any) -> None:
     """Tip frame origin in the world [m] into ``tip`` (kinematics done)."""
-    fj, fp = P[2][0], P[3]
-    oR, op = P[14][1], P[15][1]
+    fj, fp = P.tip_joint, P.tip_offset
+    oR, op = P.R_world, P.p_world
     R = oR[fj]
     for m in range(3):
         tip[m] = (R[m, 0] * fp[0] + R[m, 1] * fp[1] + R[m, 2] * fp[2]) + op[fj, m]
@@ -232,16 +233,16 @@ def _k_tip_jacobian(P: Any, tip: Any, J: Any) -> None:
 
     Kinematics and ``tip`` done.
     """
-    ji, jA, anc = P[0], P[1], P[5]
-    oR, op = P[14][1], P[15][1]
-    w, r = P[17][2, 0:3], P[17][3, 0:3]
-    n = ji.shape[0]
+    jA, anc = P.axis, P.supports_tip
+    oR, op = P.R_world, P.p_world
+    w, r = P.w3, P.r3
+    n = jA.shape[0]
     for j in range(n):
         for m in range(3):
             J[m, j] = 0.0
         if anc[j]:
             _mv_into(oR[j], jA[j], w)
-            if ji[j, 1] == 0:
+            if not P.prismatic[j]:
                 for m in range(3):
                     r[m] = tip[m] - op[j, m]
                 J[0, j] = w[1] * r[2] - w[2] * r[1]
@@ -254,32 +255,30 @@ def _k_tip_jacobian(P: Any, tip: Any, J: Any) -> None:
 
 def _k_contact_u(P: Any, qu: Any, vu: Any, tau_cu: Any) -> Any:
     """Gap [m], force [N] at (qu, vu) (URDF coordinates, kinematics done); tau_cu += J^T f."""
-    ji, mi, mf = P[0], P[2], P[4]
-    J = P[19]
-    tip = P[17][1, 0:3]
-    n = ji.shape[0]
+    J, tip, wn, wp = P.tip_jacobian, P.tip, P.wall_normal, P.wall_point
+    n = J.shape[1]
     _k_tip(P, tip)
     g = 0.0
     for m in range(3):
-        g += mf[3 + m] * (tip[m] - mf[6 + m])
+        g += wn[m] * (tip[m] - wp[m])
     if g >= 0.0:
         return g, 0.0
     _k_tip_jacobian(P, tip, J)
     rate = 0.0
-    if mf[10] > 0.0:
+    if P.wall_damping > 0.0:
         for m in range(3):
             s = 0.0
             for j in range(n):
                 s += J[m, j] * vu[j]
-            rate += mf[3 + m] * s
-    F = -mf[9] * g - mf[10] * rate
+            rate += wn[m] * s
+    F = -P.wall_stiffness * g - P.wall_damping * rate
     if F <= 0.0:
         return g, 0.0
-    if mi[1] != 0:
+    if P.has_wall:
         for j in range(n):
             s = 0.0
             for m in range(3):
-                s += J[m, j] * mf[3 + m]
+                s += J[m, j] * wn[m]
             tau_cu[j] += F * s
     return g, F
 
@@ -291,24 +290,23 @@ def _k_bodies(P: Any, vu: Any) -> None:
     rad/s], velocity-product accelerations c_i = v_i x S_i vu_i and bias forces
     p_i = v_i x* (I_i v_i), each in body i's frame (Pinocchio's conventions).
     """
-    ji, jA, inert = P[0], P[1], P[6]
-    liR, lip = P[14][0], P[15][0]
-    W6, tv = P[16], P[17]
-    vel, cb, pA, S = W6[0], W6[1], W6[2], W6[4]
-    v, h = tv[4], tv[5]
-    n = ji.shape[0]
+    jA, inert = P.axis, P.inertia
+    liR, lip = P.R_parent, P.p_parent
+    vel, cb, pA, S = P.body_velocity, P.body_bias_acc, P.body_bias_force, P.motion_subspace
+    v, h = P.v6, P.h6
+    n = jA.shape[0]
     for i in range(n):
         ax = jA[i]
         for c in range(3):
             S[i, c] = 0.0
             S[i, 3 + c] = 0.0
-        if ji[i, 1] == 0:
+        if not P.prismatic[i]:
             for c in range(3):
                 S[i, 3 + c] = ax[c]
         else:
             for c in range(3):
                 S[i, c] = ax[c]
-        par = ji[i, 0]
+        par = P.parent[i]
         if par >= 0:
             _k_motion_inv(liR[i], lip[i], vel[par], v)
         else:
@@ -344,14 +342,14 @@ def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
 
     Works in the workspace arrays of P (no allocation).
     """
-    ji, inert, mf = P[0], P[6], P[4]
-    W6, W66, tv, tm, W3 = P[16], P[20], P[17], P[18], P[23]
-    liR, lip = P[14][0], P[15][0]
-    cb, pA, U, S, acc = W6[1], W6[2], W6[3], W6[4], W6[5]
-    IA = W66[0]
-    D, uu = P[13][5], P[13][6]
-    v, pa, ai, a0 = tv[4], tv[6], tv[7], tv[8]
-    Ia = tm[1]
+    ji, inert, W3 = P.parent, P.inertia, P.congruence_scratch
+    liR, lip = P.R_parent, P.p_parent
+    cb, pA, U, S, acc = (P.body_bias_acc, P.body_bias_force, P.aba_U, P.motion_subspace,
+                         P.body_acc)
+    IA = P.body_inertia
+    D, uu = P.aba_D, P.aba_u
+    v, pa, ai, a0 = P.v6, P.pa6, P.ai6, P.a0
+    Ia = P.Ia6
     n = ji.shape[0]
     _k_bodies(P, vu)
     for i in range(n):
@@ -365,7 +363,7 @@ def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
         D[i] = Di
         ui = tauu[i] - _dot(S[i], pA[i])
         uu[i] = ui
-        par = ji[i, 0]
+        par = ji[i]
         if par >= 0:
             for a in range(6):
                 for c in range(6):
@@ -378,9 +376,9 @@ def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
             _k_force_act(liR[i], lip[i], pa, v)
             for a in range(6):
                 pA[par, a] += v[a]
-    _k_base_acceleration(mf, a0)
+    _k_base_acceleration(P.gravity, a0)
     for i in range(n):
-        par = ji[i, 0]
+        par = ji[i]
         ap = a0 if par < 0 else acc[par]
         _k_motion_inv(liR[i], lip[i], ap, ai)
         for c in range(6):
@@ -397,15 +395,15 @@ def _k_nle(P: Any, out: Any) -> None:
     Recursive Newton-Euler with zero joint acceleration (Pinocchio's nonLinearEffects);
     `_k_fk` and `_k_bodies` done. Gravity enters as the base acceleration -g.
     """
-    ji, inert, mf = P[0], P[6], P[4]
-    W6, tv = P[16], P[17]
-    liR, lip = P[14][0], P[15][0]
-    cb, pA, S, acc, f = W6[1], W6[2], W6[4], W6[5], W6[6]
-    a0, h6 = tv[8], tv[5]
+    ji, inert = P.parent, P.inertia
+    liR, lip = P.R_parent, P.p_parent
+    cb, pA, S, acc, f = (P.body_bias_acc, P.body_bias_force, P.motion_subspace, P.body_acc,
+                         P.body_force)
+    a0, h6 = P.a0, P.h6
     n = ji.shape[0]
-    _k_base_acceleration(mf, a0)
+    _k_base_acceleration(P.gravity, a0)
     for i in range(n):
-        par = ji[i, 0]
+        par = ji[i]
         ap = a0 if par < 0 else acc[par]
         _k_motion_inv(liR[i], lip[i], ap, acc[i])
         for c in range(6):
@@ -415,7 +413,7 @@ def _k_nle(P: Any, out: Any) -> None:
             f[i, c] += pA[i, c]
     for i in range(n - 1, -1, -1):
         out[i] = _dot(S[i], f[i])
-        par = ji[i, 0]
+        par = ji[i]
         if par >= 0:
             _k_force_act(liR[i], lip[i], f[i], h6)
             for c in range(6):
@@ -427,12 +425,11 @@ def _k_crba(P: Any, M: Any) -> None:
 
     Composite rigid-body algorithm; `_k_fk` and `_k_bodies` done (uses S).
     """
-    ji, inert = P[0], P[6]
-    W6, W66, tv, W3 = P[16], P[20], P[17], P[23]
-    liR, lip = P[14][0], P[15][0]
-    S = W6[4]
-    Ic = W66[0]
-    F, G = tv[4], tv[5]
+    ji, inert, W3 = P.parent, P.inertia, P.congruence_scratch
+    liR, lip = P.R_parent, P.p_parent
+    S = P.motion_subspace
+    Ic = P.body_inertia
+    F, G = P.v6, P.h6
     n = ji.shape[0]
     for i in range(n):
         for a in range(6):
@@ -442,14 +439,14 @@ def _k_crba(P: Any, M: Any) -> None:
         _mv_into(Ic[i], S[i], F)
         M[i, i] = _dot(S[i], F)
         j = i
-        while ji[j, 0] >= 0:
+        while ji[j] >= 0:
             _k_force_act(liR[j], lip[j], F, G)
             for c in range(6):
                 F[c] = G[c]
-            j = ji[j, 0]
+            j = ji[j]
             M[i, j] = _dot(S[j], F)
             M[j, i] = M[i, j]
-        par = ji[i, 0]
+        par = ji[i]
         if par >= 0:
             _k_add_congruence(liR[i], lip[i], Ic[i], W3, Ic[par])
 
@@ -462,48 +459,47 @@ def _k_sign(x: float) -> float:
     return x
 
 
-def _k_smc(Pc: Any, C: Any, cs: Any, q: Any, v: Any, z: Any, u: Any, tele: Any) -> None:
+def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
     """One sample of `SlidingModeController.torque` (law 13, observers 35-36) into u (n,).
 
-    Pc: the controller robot's packed model (`_kernel_params`); C: its gains, options and
-    observer matrices (`pegasus.integration.controller_params`); cs: its state
-    [x1, eta, q_prev, v_hat, z_hat, xi] (7 n,), advanced in place; q: measured positions
-    [rad], v, z: true velocity and Dahl state (full mode) [rad/s, N m]; tele (4 n + 1,):
+    The compiled law's door signature (`pegasus.control.compiled`): p, the law's named
+    parameters (`pegasus.integration.controller_params.SmcParams`: gains, options, the
+    controller's model ``p.plant``, observer matrices, scratch, telemetry); state
+    [x1, eta, q_prev, v_hat, z_hat, xi] (7 n,), advanced in place; m, the sample
+    (`pegasus.control.compiled.Sample`: m.q measured positions [rad], m.v, m.z true velocity
+    and Dahl state, read in full mode only). Writes p.telemetry (4 n + 1,):
     [s, u_inf, x3, x4, model contact force F]. Same equations in the same order as the
     Python controller, so the same torque to rounding.
     """
-    ji, Tm = Pc[0], Pc[7]
-    n = ji.shape[0]
-    G, fl, wl, sc, dahl, Ad, Bd, Ck, wk, wm, xn = (
-        C[0], C[1], C[2], C[3], C[4], C[5], C[6], C[7], C[8], C[9], C[10]
-    )
-    qd, lam, mu, nu, beta, sigma0, phi, aqd = G[0], G[1], G[2], G[3], G[4], G[5], G[6], G[7]
-    x2, x3, x4, uinf, s, sw, inner, qu, x3u, hu, hp, tc = (
-        wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7], wk[8], wk[9], wk[10], wk[11]
-    )
-    Mu, Mt, TM, J, Jp = wm[0], wm[1], wm[2], Pc[19], C[11]
-    tip = Pc[17][1, 0:3]
-    ts, da, dts, zts = sc[0], sc[1], sc[2], sc[3]
-    x1 = cs[0:n]
-    eta = cs[n : 2 * n]
-    qprev = cs[2 * n : 3 * n]
-    vh = cs[3 * n : 4 * n]
-    zh = cs[4 * n : 5 * n]
-    xi = cs[5 * n : 7 * n]
+    plant = p.plant
+    T = plant.T  # q_urdf = T q
+    q, v, z = m.q, m.v, m.z
+    n = q.shape[0]
+    qd, lam, mu, nu, beta, sigma0, phi = p.q_d, p.lambda_, p.mu, p.nu, p.beta, p.sigma0, p.phi
+    x2, x3, x4, uinf, s, sw, inner = p.x2, p.x3, p.x4, p.u_inf, p.s, p.switch, p.inner
+    qu, x3u, hu, hp, tc = p.q_urdf, p.x3_urdf, p.h_urdf, p.h, p.tau_c
+    Mu, Mt, TM, J, Jp, tip = p.M_urdf, p.M, p.TM, p.tip_jacobian_urdf, p.tip_jacobian, p.tip
+    tele = p.telemetry
+    x1 = state[0:n]
+    eta = state[n : 2 * n]
+    qprev = state[2 * n : 3 * n]
+    vh = state[3 * n : 4 * n]
+    zh = state[4 * n : 5 * n]
+    xi = state[5 * n : 7 * n]
     for i in range(n):
         x2[i] = q[i] - qd[i]
     # (x3, x4): true (full mode) or filtered difference and Dahl model (output mode)
-    if fl[0] != 0:
+    if p.output_mode:
         for i in range(n):
-            diff = (q[i] - qprev[i]) / dts
-            vh[i] = da * vh[i] + (1.0 - da) * diff
+            diff = (q[i] - qprev[i]) / p.diff_ts
+            vh[i] = p.diff_pole * vh[i] + (1.0 - p.diff_pole) * diff
             qprev[i] = q[i]
             x3[i] = vh[i]
         for i in range(n):
-            if fl[6] != 0:
+            if p.dahl_model:
                 zo = zh[i]
-                zinf = dahl[1, i] * _k_sign(x3[i])
-                decay = math.exp(-dahl[0, i] * abs(x3[i]) * zts / dahl[1, i])
+                zinf = p.dahl_coulomb[i] * _k_sign(x3[i])
+                decay = math.exp(-p.dahl_sigma1[i] * abs(x3[i]) * p.dahl_ts / p.dahl_coulomb[i])
                 zh[i] = zinf + (zo - zinf) * decay
                 x4[i] = zo
             else:
@@ -511,15 +507,16 @@ def _k_smc(Pc: Any, C: Any, cs: Any, q: Any, v: Any, z: Any, u: Any, tele: Any) 
     else:
         for i in range(n):
             x3[i] = v[i]
-            x4[i] = z[i] if fl[6] != 0 else 0.0
+            x4[i] = z[i] if p.dahl_model else 0.0
     # u_inf = Ck xi, then xi <- Ad xi + Bd (q - q_d) (eq 35-36, exact ZOH)
-    if fl[1] != 0:
-        _mv_into(Ck, xi, uinf)
-        _mv_into(Ad, xi, xn)
+    if p.has_attenuator:
+        xn = p.xi_next
+        _mv_into(p.Ck, xi, uinf)
+        _mv_into(p.Ad, xi, xn)
         for r in range(2 * n):
             acc = 0.0
             for i in range(n):
-                acc += Bd[r, i] * (q[i] - aqd[i])
+                acc += p.Bd[r, i] * (q[i] - p.attenuator_q_d[i])
             xn[r] += acc
         for r in range(2 * n):
             xi[r] = xn[r]
@@ -528,53 +525,54 @@ def _k_smc(Pc: Any, C: Any, cs: Any, q: Any, v: Any, z: Any, u: Any, tele: Any) 
             uinf[i] = 0.0
     for i in range(n):
         s[i] = nu[i] * x1[i] + mu[i] * x2[i] + x3[i] - eta[i]
-        if fl[2] != 0:
+        if p.boundary_layer:
             sw[i] = min(max(s[i] / phi[i], -1.0), 1.0)
         else:
             sw[i] = _k_sign(s[i])
-        if fl[4] != 0:
+        if p.printed_law:
             inner[i] = x2[i] + x3[i] - uinf[i] + lam[i] * s[i]
         else:
             inner[i] = nu[i] * x2[i] + mu[i] * x3[i] - uinf[i] + lam[i] * s[i]
-        if fl[3] != 0:
+        if p.beta_in_acceleration:
             inner[i] = inner[i] + beta[i] * sw[i]
-    ident = Pc[2][6] != 0
+    ident = plant.identity
     if ident:
         for i in range(n):
             qu[i] = q[i]
             x3u[i] = x3[i]
     else:
-        _mv_into(Tm[0], q, qu)
-        _mv_into(Tm[0], x3, x3u)
-    _k_fk(Pc, qu)
-    _k_bodies(Pc, x3u)
-    _k_nle(Pc, hu)
-    _k_crba(Pc, Mu)
+        _mv_into(T, q, qu)
+        _mv_into(T, x3, x3u)
+    _k_fk(plant, qu)
+    _k_bodies(plant, x3u)
+    _k_nle(plant, hu)
+    _k_crba(plant, Mu)
     # contact feed-forward tau_c = J^T (F n) of the controller's wall model (eq 6)
     F = 0.0
     for i in range(n):
         tc[i] = 0.0
-    if fl[5] != 0 and fl[7] != 0:
-        _k_tip(Pc, tip)
+    wn = p.wall_normal
+    if p.jacobian_feedforward and p.has_wall_model:
+        _k_tip(plant, tip)
         g = 0.0
-        for m in range(3):
-            g += wl[m] * (tip[m] - wl[3 + m])
+        for r in range(3):
+            g += wn[r] * (tip[r] - p.wall_point[r])
         if g < 0.0:
-            F = -wl[6] * g - wl[7] * 0.0
+            F = -p.wall_stiffness * g - p.wall_damping * 0.0
             if not F > 0.0:
                 F = 0.0
         if F != 0.0:
-            _k_tip_jacobian(Pc, tip, J)
+            _k_tip_jacobian(plant, tip, J)
             if ident:
-                for m in range(3):
+                for r in range(3):
                     for i in range(n):
-                        Jp[m, i] = J[m, i]
+                        Jp[r, i] = J[r, i]
             else:
-                _mm_into(J, Tm[0], Jp)
+                _mm_into(J, T, Jp)
             for i in range(n):
                 acc = 0.0
-                for m in range(3):
-                    acc += Jp[m, i] * (F * wl[m])
+                for r in range(3):
+                    acc += Jp[r, i] * (F * wn[r])
                 tc[i] = acc
     if ident:
         for i in range(n):
@@ -583,16 +581,17 @@ def _k_smc(Pc: Any, C: Any, cs: Any, q: Any, v: Any, z: Any, u: Any, tele: Any) 
             for c in range(n):
                 Mt[a, c] = Mu[a, c]
     else:
-        _mtv_into(Tm[0], hu, hp)
-        _mm_into(Tm[0].T, Mu, TM)  # M = (T^T Mu) T
-        _mm_into(TM, Tm[0], Mt)
+        _mtv_into(T, hu, hp)
+        _mm_into(T.T, Mu, TM)  # M = (T^T Mu) T
+        _mm_into(TM, T, Mt)
     for i in range(n):
         acc = 0.0
         for c in range(n):
             acc += Mt[i, c] * inner[c]
         u[i] = hp[i] + sigma0[i] * x3[i] + x4[i] - tc[i] - acc
-        if fl[3] == 0:
+        if not p.beta_in_acceleration:
             u[i] = u[i] - beta[i] * sw[i]
+    ts = p.integrator_ts
     for i in range(n):
         x1[i] = x1[i] + ts * x2[i]
         eta[i] = eta[i] + ts * uinf[i]
@@ -603,72 +602,113 @@ def _k_smc(Pc: Any, C: Any, cs: Any, q: Any, v: Any, z: Any, u: Any, tele: Any) 
     tele[4 * n] = F
 
 
+def _k_pd(p: Any, state: Any, m: Any, u: Any) -> None:
+    """One sample of `PDGravityController`: u = G(q) - Kp (q - q_d) - Kd x3 + tau_ff [N m].
+
+    The door signature of `pegasus.control.compiled`. p: `PdParams` (the controller's model
+    ``p.plant``, gains, feed-forward, the filtered difference's pole and sample time,
+    scratch); state [q_prev, v_hat] (2 n,) of the filtered difference (output mode); x3 is
+    m.v in full mode. Writes p.telemetry (n,): x3.
+    """
+    plant = p.plant
+    q = m.q
+    n = q.shape[0]
+    x3, qu, zero, hu, g = p.x3, p.q_urdf, p.zero, p.h_urdf, p.g
+    qprev = state[0:n]
+    vh = state[n : 2 * n]
+    if p.output_mode:
+        for i in range(n):
+            diff = (q[i] - qprev[i]) / p.diff_ts
+            vh[i] = p.diff_pole * vh[i] + (1.0 - p.diff_pole) * diff
+            qprev[i] = q[i]
+            x3[i] = vh[i]
+    else:
+        for i in range(n):
+            x3[i] = m.v[i]
+    # G(q) = T^T g_urdf(T q): the recursive Newton-Euler terms at zero velocity
+    if plant.identity:
+        for i in range(n):
+            qu[i] = q[i]
+    else:
+        _mv_into(plant.T, q, qu)
+    _k_fk(plant, qu)
+    _k_bodies(plant, zero)
+    _k_nle(plant, hu)
+    if plant.identity:
+        for i in range(n):
+            g[i] = hu[i]
+    else:
+        _mtv_into(plant.T, hu, g)
+    for i in range(n):
+        u[i] = g[i] - p.kp[i] * (q[i] - p.q_d[i]) - p.kd[i] * x3[i] + p.tau_ff[i]
+        p.telemetry[i] = x3[i]
+
+
 def _k_rhs(P: Any, t: float, y: Any, tau: Any, out: Any) -> None:
     """The plant's right-hand side (same equations as `_Plant.rhs`) into ``out``."""
-    ji, mi, Tm, frc, w1p, w2p = P[0], P[2], P[7], P[8], P[9], P[10]
-    wv = P[13]
-    qu, vu, tm, dz, au, tauu = wv[0], wv[1], wv[2], wv[3], wv[4], wv[7]
-    n = ji.shape[0]
+    qu, vu, tm, dz, au, tauu = P.q_urdf, P.v_urdf, P.tau_total, P.z_rate, P.a_urdf, P.tau_urdf
+    n = qu.shape[0]
     for m in range(n):
         tm[m] = tau[m]
         dz[m] = 0.0
-    if mi[4] != 0:
+    if P.has_w1:
         for m in range(n):
-            tm[m] += w1p[0, m] * math.sin(w1p[1, m] * t + w1p[2, m]) + w1p[3, m]
-    if mi[3] != 0:
+            tm[m] += P.w1_amplitude[m] * math.sin(P.w1_omega[m] * t + P.w1_phase[m]) \
+                + P.w1_offset[m]
+    if P.has_friction:
         for m in range(n):
             vm = y[n + m]
-            tm[m] -= frc[0, m] * vm + y[2 * n + m]
-            dz[m] = frc[1, m] * vm - frc[2, m] * abs(vm) * y[2 * n + m]
-        if mi[5] != 0:
+            tm[m] -= P.sigma0[m] * vm + y[2 * n + m]
+            dz[m] = P.sigma1[m] * vm - P.sigma1_fc[m] * abs(vm) * y[2 * n + m]
+        if P.has_w2:
             for m in range(n):
-                dz[m] += w2p[0, m] * math.sin(w2p[1, m] * t + w2p[2, m]) + w2p[3, m]
-    if mi[6] != 0:
+                dz[m] += P.w2_amplitude[m] * math.sin(P.w2_omega[m] * t + P.w2_phase[m]) \
+                    + P.w2_offset[m]
+    if P.identity:
         for m in range(n):
             qu[m] = y[m]
             vu[m] = y[n + m]
             tauu[m] = tm[m]
     else:
-        _mv_into(Tm[0], y[0:n], qu)
-        _mv_into(Tm[0], y[n : 2 * n], vu)
-        _mv_into(Tm[2], tm, tauu)
-    if mi[2] != 0:
+        _mv_into(P.T, y[0:n], qu)
+        _mv_into(P.T, y[n : 2 * n], vu)
+        _mv_into(P.T_inv_T, tm, tauu)
+    if P.generated:
         # the chain's generated kinematics, contact and ABA (`pegasus.integration.codegen`)
-        mode = P[25]
+        mode = P.chain_mode
         mode[0] = 1.0
-        _call_chain(P[24][0], qu, vu, tauu, P[4], mode, au, P[21])  # info: scratch here
+        _call_chain(P.chain_address, qu, vu, tauu, P.chain_constants, mode, au,
+                    P.sample_info)  # info: scratch here
     else:
         _k_fk(P, qu)
-        if mi[1] != 0:
+        if P.has_wall:
             _k_contact_u(P, qu, vu, tauu)
         _k_aba(P, qu, vu, tauu, au)
     for m in range(n):
         out[m] = y[n + m]
         out[2 * n + m] = dz[m]
-    if mi[6] != 0:
+    if P.identity:
         for m in range(n):
             out[n + m] = au[m]
     else:
-        _mv_into(Tm[1], au, out[n : 2 * n])
+        _mv_into(P.T_inv, au, out[n : 2 * n])
 
 
 def _k_sample_info(P: Any, y: Any, out: Any) -> None:
     """[gap, force, tip_x, tip_y, tip_z] at the state y."""
-    ji, mi, Tm = P[0], P[2], P[7]
-    wv = P[13]
-    qu, vu, tc = wv[0], wv[1], wv[8]
-    n = ji.shape[0]
-    if mi[6] != 0:
+    qu, vu, tc = P.q_urdf, P.v_urdf, P.tau_contact
+    n = qu.shape[0]
+    if P.identity:
         for m in range(n):
             qu[m] = y[m]
             vu[m] = y[n + m]
     else:
-        _mv_into(Tm[0], y[0:n], qu)
-        _mv_into(Tm[0], y[n : 2 * n], vu)
-    if mi[2] != 0:
-        mode = P[25]
+        _mv_into(P.T, y[0:n], qu)
+        _mv_into(P.T, y[n : 2 * n], vu)
+    if P.generated:
+        mode = P.chain_mode
         mode[0] = 0.0
-        _call_chain(P[24][0], qu, vu, tc, P[4], mode, wv[4], out)
+        _call_chain(P.chain_address, qu, vu, tc, P.chain_constants, mode, P.a_urdf, out)
         g, F = out[0], out[1]
     else:
         _k_fk(P, qu)
@@ -676,12 +716,12 @@ def _k_sample_info(P: Any, y: Any, out: Any) -> None:
             tc[m] = 0.0
         g, F = _k_contact_u(P, qu, vu, tc)
         _k_tip(P, out[2:5])
-    out[0] = g if mi[1] != 0 else math.inf
-    out[1] = F if mi[1] != 0 else 0.0
+    out[0] = g if P.has_wall else math.inf
+    out[1] = F if P.has_wall else 0.0
 
 
 def _k_gap(P: Any, y: Any) -> float:
-    info = P[21]
+    info = P.sample_info
     _k_sample_info(P, y, info)
     return float(info[0])
 
@@ -692,7 +732,7 @@ def _k_dp(P: Any, t: float, y: Any, f0: Any, h: float, tau: Any, rtol: float, at
     N = y.shape[0]
     for m in range(N):
         K[0, m] = f0[m]
-    yi = P[22]
+    yi = P.stage_state
     for i in range(1, 7):
         for m in range(N):
             s = 0.0
@@ -776,8 +816,7 @@ def _k_advance(P: Any, t: float, y: Any, f0: Any, h: float, h_max: float, t_next
     ctr = [steps, rejected, reversals, evaluations].
     """
     n = y.shape[0] // 3
-    has_wall = P[2][1] != 0
-    has_friction = P[2][3] != 0
+    has_wall, has_friction = P.has_wall, P.has_friction
     ynew, fnew, K = ws[0], ws[1], ws[2]
     retrying = False
     h_resume = h
@@ -852,23 +891,27 @@ def _k_interval(P: Any, t: float, y: Any, f0: Any, h: float, h_max: float, t_nex
     return res
 
 
-def _k_samples(P: Any, Pc: Any, C: Any, cs: Any, y: Any, f0: Any, sinfo: Any, tau: Any,
-               tele: Any, qm: Any, t0: float, Ts: float, k: int, n_samples: int, t_end: float,
+def _k_samples(lp: Any, ls: Any, tele: Any, P: Any, y: Any, f0: Any, sinfo: Any,
+               tau: Any, qm: Any, t0: float, Ts: float, k: int, n_samples: int, t_end: float,
                h: float, h_max: float, rtol: float, atol: float, max_speed: float,
                in_contact: bool, max_gap: float, ctr: Any, max_evals: int, ws: Any,
                max_steps: int, noise: Any, has_noise: bool, out_t: Any, out_y: Any,
                out_tau: Any, out_info: Any, out_tele: Any) -> Any:
-    """Control samples k, k+1, ... of the closed loop with the compiled law, in one call.
+    """Control samples k, k+1, ... of the closed loop with a compiled law, in one call.
 
-    Per sample the same sequence as the Python loop of `simulate`: measure (q + w0 from
-    ``noise[k]``), the law (`_k_smc`) into ``tau``, a record row (t, y, tau, sample info,
-    telemetry) into the ``out_*`` arrays, then the interval (`_k_interval`: the right-hand
-    side at the sample, `_k_advance`, the sample information at its end). It returns to
-    Python, which does the rest, when an interval needs it (a wall crossing to locate, a
-    step-count slice, a failure: the status of `_k_advance` with k the interval's sample),
-    when the torque is
-    not finite (_ST_TORQUE, not recorded), after ``max_steps`` steps at a sample boundary or
-    with the output arrays full (_ST_PAUSE, resume at k), or at the end (_ST_ALL_SAMPLES).
+    The door of `pegasus.control.compiled`: the law ``_law(lp, ls, sample, tau)`` is a
+    compiled (numba) function, lp its parameters (a named tuple), ls its state array, tele
+    the array it leaves its telemetry in (length 0: none). ``_law`` is a global of this
+    function: the paper's `_k_smc` here (so that this loop is cached on disk like every
+    kernel), a user's law in the copy `samples_loop` makes. Per sample the same sequence
+    as the Python loop of `simulate`: measure (q + w0 from ``noise[k]``), the law into
+    ``tau``, a record row (t, y, tau, sample info, telemetry) into the ``out_*`` arrays,
+    then the interval (`_k_interval`: the right-hand side at the sample, `_k_advance`,
+    the sample information at its end). It returns to Python, which does the rest, when an
+    interval needs it (a wall crossing to locate, a step-count slice, a failure: the status
+    of `_k_advance` with k the interval's sample), when the torque is not finite
+    (_ST_TORQUE, not recorded), after ``max_steps`` steps at a sample boundary or with the
+    output arrays full (_ST_PAUSE, resume at k), or at the end (_ST_ALL_SAMPLES).
 
     Returns (status, k, t, h, g_end, h_step, max_gap, t_bad, rows written).
     """
@@ -885,7 +928,7 @@ def _k_samples(P: Any, Pc: Any, C: Any, cs: Any, y: Any, f0: Any, sinfo: Any, ta
             t = t_end
         for i in range(n):
             qm[i] = y[i] + noise[k, i] if has_noise else y[i]
-        _k_smc(Pc, C, cs, qm, y[n : 2 * n], y[2 * n : 3 * n], tau, tele)
+        _law(lp, ls, Sample(t, qm, y[n : 2 * n], y[2 * n : 3 * n], sinfo[1], Ts), tau)
         for i in range(n):
             if not math.isfinite(tau[i]):
                 return _ST_TORQUE, k, t, h, 0.0, h, max_gap, t, rows
@@ -915,6 +958,9 @@ def _k_samples(P: Any, Pc: Any, C: Any, cs: Any, y: Any, f0: Any, sinfo: Any, ta
     return _ST_ALL_SAMPLES, k, t, h, 0.0, h, max_gap, t, rows
 
 
+_law = _k_smc  # the law `_k_samples` calls (see `samples_loop`)
+
+
 def _k_check(y: Any, n: int, max_speed: float, ctr: Any, max_evals: int) -> int:
     for m in range(y.shape[0]):
         if not math.isfinite(y[m]):
@@ -932,14 +978,17 @@ _KERNEL_NAMES = (
     "_k_rot_block", "_k_add_congruence", "_k_base_acceleration",
     "_k_rot", "_k_fk", "_k_tip",
     "_k_tip_jacobian", "_k_contact_u", "_k_bodies", "_k_aba", "_k_nle", "_k_crba", "_k_sign",
-    "_k_smc", "_k_rhs", "_k_sample_info",
+    "_k_smc", "_k_pd", "_k_rhs", "_k_sample_info",
     "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_interval", "_k_samples",
+
     "_k_check",
 )
 _KERNELS: dict[str, Any] = {}
 _INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_force_act", "_k_motion_inv",
            "_k_rot_block", "_k_add_congruence",
-           "_k_base_acceleration", "_k_rot", "_k_tip")
+           "_k_base_acceleration", "_k_rot", "_k_tip", "_k_rhs", "_k_gap")
+
+
 
 
 def _call_chain(addr: int, q: Any, v: Any, tau: Any, mf: Any, mode: Any, a: Any,
@@ -989,7 +1038,45 @@ def _compiled() -> dict[str, Any]:
         for name in _KERNEL_NAMES:
             opts = {"inline": "always"} if name in _INLINE else {}
             g[name] = numba.njit(cache=cache, nogil=True, **_no_nrt(), **opts)(g[name])
+        g["_law"] = g["_k_smc"]  # the law of the cached `_k_samples`, resolved when compiled
         for name in _KERNEL_NAMES:
             _KERNELS[name] = g[name]
     return _KERNELS
+
+
+_LOOPS: dict[Any, Any] = {}
+_BUILTIN_LAWS = ("_k_pd",)  # laws of pegasus besides `_k_smc` whose loops are disk-cached
+
+
+def samples_loop(law: Any) -> Any:
+    """`_k_samples` calling ``law`` (a numba function): compiled once per law and process.
+
+    The paper's law gets the module's own, disk-cached `_k_samples`. For any other law the
+    loop is the same code with ``_law`` bound to it. pegasus' own laws (`_BUILTIN_LAWS`, with
+    parameter types of their own, which key their entries of the shared disk cache) are
+    cached; a user's law is compiled in memory: numba's cache keys a loop by its argument
+    types, not by the law it calls, so a cached loop could run another law of the same
+    parameter type.
+    """
+    kern = _compiled()
+    if law is kern["_k_smc"]:
+        return kern["_k_samples"]
+    loop = _LOOPS.get(law)
+    if loop is None:
+        numba = importlib.import_module("numba")
+        from pegasus.integration._numba_cache import kernel_cache_ok
+
+        builtin = any(law is kern[name] for name in _BUILTIN_LAWS)
+        src = kern["_k_samples_py"]
+        fn = types.FunctionType(src.__code__, {**globals(), "_law": law}, "_k_samples")
+        fn.__doc__ = src.__doc__
+        cache = builtin and kernel_cache_ok()
+        loop = numba.njit(cache=cache, nogil=True, **_no_nrt())(fn)
+        if not builtin:
+            from pegasus.integration import compile_clock
+
+            compile_clock.quiet(loop)
+            compile_clock.quiet(law)
+        _LOOPS[law] = loop
+    return loop
 
