@@ -46,3 +46,13 @@ def random_configurations(robot, rng: np.random.Generator, count: int = 20) -> n
     lo = np.full(robot.n, -np.pi)
     hi = np.full(robot.n, np.pi)
     return rng.uniform(lo, hi, size=(count, robot.n))
+
+
+#: the one-time note of a first compile (pegasus.integration.compile_clock.announce); it may
+#: precede an error line on a machine whose kernel cache is still cold
+COMPILE_NOTE = "pegasus: compiling kernels once"
+
+
+def stderr_lines(text: str) -> list[str]:
+    """The lines of a CLI's stderr, without the first-compile note."""
+    return [ln for ln in text.strip().splitlines() if not ln.startswith(COMPILE_NOTE)]

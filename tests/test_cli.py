@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import pytest
+from conftest import stderr_lines
 
 from pegasus.cli import main
 
@@ -44,7 +45,7 @@ def test_bad_arguments_give_one_line_and_nonzero_exit(argv, word):
         timeout=120,
     )
     assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
+    lines = stderr_lines(proc.stderr)
     assert len(lines) == 1 and word in lines[0] and "Traceback" not in proc.stderr
 
 
@@ -97,7 +98,7 @@ def test_simulate_and_synth_errors(argv, word):
         [sys.executable, "-m", "pegasus.cli", *argv], capture_output=True, text=True, timeout=300
     )
     assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
+    lines = stderr_lines(proc.stderr)
     assert len(lines) == 1 and word in lines[0]
 
 
@@ -112,4 +113,4 @@ def test_bad_scenario_file_is_one_line(tmp_path):
         timeout=300,
     )
     assert proc.returncode == 2
-    assert "stifness" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert "stifness" in proc.stderr and len(stderr_lines(proc.stderr)) == 1

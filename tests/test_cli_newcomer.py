@@ -7,6 +7,7 @@ import io
 import json
 
 import pytest
+from conftest import stderr_lines
 
 from pegasus.cli import main
 
@@ -24,8 +25,9 @@ def test_compare_exits_nonzero_when_a_row_fails(capsys):
                            "--duration", "0.2", "--set", "hinf.gamma=1.0"], capsys)
     assert code == 2
     assert "| smc-hinf | full | failed:" in out and "| pd | full |" in out
-    assert err.startswith("pegasus: error: 1 of 2 runs failed: smc-hinf (full):")
-    assert len(err.strip().splitlines()) == 1
+    lines = stderr_lines(err)
+    assert len(lines) == 1
+    assert lines[0].startswith("pegasus: error: 1 of 2 runs failed: smc-hinf (full):")
 
 
 def test_misspelt_names_get_a_suggestion(capsys):
@@ -106,9 +108,9 @@ def test_warnings_are_one_line(tmp_path, capsys):
     p.write_text(_bad_arm().replace('lower="2.5" upper="-2.5"', 'lower="-2.5" upper="2.5"'))
     code, _, err = _run(["model", "--urdf", str(p), "--tip-frame", "tool"], capsys)
     assert code == 0
-    lines = err.strip().splitlines()
+    lines = stderr_lines(err)
     assert len(lines) == 3 and all(ln.startswith("pegasus: warning: URDF") for ln in lines)
     p.write_text(_bad_arm())
     code, _, err = _run(["model", "--urdf", str(p), "--tip-frame", "tool"], capsys)
-    lines = err.strip().splitlines()
+    lines = stderr_lines(err)
     assert code == 2 and len(lines) == 1 and "inverted limits" in lines[0]

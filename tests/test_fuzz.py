@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import stderr_lines
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -638,7 +639,7 @@ def test_cli_never_prints_a_traceback(tmp_path):
             text=True,
             timeout=120,
         )
-        lines = proc.stderr.strip().splitlines()
+        lines = stderr_lines(proc.stderr)
         assert proc.returncode != 0, p.name
         assert "Traceback" not in proc.stderr, proc.stderr
         assert len(lines) == 1 and lines[0].startswith("pegasus: error:"), (p.name, proc.stderr)

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import stderr_lines
 
 from pegasus import _safe_io
 from pegasus.errors import CacheWarning
@@ -592,7 +593,7 @@ def test_sweep_whose_every_run_failed_exits_non_zero(tmp_path, capsys):
                    "--no-progress"])
     err = capsys.readouterr().err
     assert status == 2 and "every run of the sweep failed" in err
-    assert len(err.strip().splitlines()) == 1
+    assert len(stderr_lines(err)) == 1
 
 
 # ----------------------------------------------------------------------------- 10: threads
@@ -859,8 +860,8 @@ def test_warnings_before_an_error_are_folded_into_its_line(tmp_path, capsys):
     sc.write_text(paper_scenario().replace(**{"wall.x0_m": 0.0}).to_toml())
     assert main(["simulate", str(sc), "--duration", "0.01"]) == 2
     err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1
-    assert err.startswith("pegasus: error:") and "(after warning: q_d2" in err
+    assert len(stderr_lines(err)) == 1
+    assert stderr_lines(err)[0].startswith("pegasus: error:") and "(after warning: q_d2" in err
 
 
 def test_broken_pipe_exits_quietly():

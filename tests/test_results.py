@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import stderr_lines
 
 import pegasus
 from pegasus.errors import PegasusError, ResultError, SimulationDiverged
@@ -289,7 +290,7 @@ def test_cli_replay_errors_are_one_line(saved, tmp_path):
     for argv in (["replay", str(bad)], ["replay", str(tmp_path / "none.npz")], ["replay"]):
         proc = _cli(*argv)
         assert proc.returncode == 2, argv
-        lines = proc.stderr.strip().splitlines()
+        lines = stderr_lines(proc.stderr)
         assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
 
 
