@@ -40,7 +40,16 @@ else:  # pragma: no cover
 
 FloatArray = NDArray[np.float64]
 
-CONTROLLERS = ("smc-hinf", "smc", "computed-torque", "pd")
+#: the task-space baselines' gain keys of [controller] (each >= 0; unit in the name)
+TASK_SPACE_GAINS = (
+    "impedance_stiffness_normal_N_m", "impedance_stiffness_tangent_N_m",
+    "impedance_damping_normal_N_s_m", "impedance_damping_tangent_N_s_m", "admittance_mass_kg",
+    "admittance_damping_N_s_m", "admittance_stiffness_N_m", "admittance_inner_stiffness_N_m",
+    "admittance_inner_damping_N_s_m", "parallel_stiffness_N_m", "parallel_damping_N_s_m",
+    "parallel_force_gain", "parallel_force_integral_gain_1_s", "posture_stiffness_N_m_rad",
+    "posture_damping_N_m_s_rad",
+)
+CONTROLLERS = ("smc-hinf", "smc", "computed-torque", "pd", "impedance", "admittance", "parallel")
 MODES = ("output", "full")
 
 
@@ -144,6 +153,21 @@ class ControllerSpec:
     ct_kd: tuple[float, ...] = (47.0, 39.0, 39.0)
     model_stiffness_scale: float = 1.0
     model_wall_offset_m: float = 0.0
+    impedance_stiffness_normal_N_m: float = 1000.0
+    impedance_stiffness_tangent_N_m: float = 1000.0
+    impedance_damping_normal_N_s_m: float = 60.0
+    impedance_damping_tangent_N_s_m: float = 60.0
+    admittance_mass_kg: float = 1.0
+    admittance_damping_N_s_m: float = 500.0
+    admittance_stiffness_N_m: float = 0.0
+    admittance_inner_stiffness_N_m: float = 3000.0
+    admittance_inner_damping_N_s_m: float = 40.0
+    parallel_stiffness_N_m: float = 1000.0
+    parallel_damping_N_s_m: float = 60.0
+    parallel_force_gain: float = 0.2
+    parallel_force_integral_gain_1_s: float = 5.0
+    posture_stiffness_N_m_rad: float = 2.0
+    posture_damping_N_m_s_rad: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -360,6 +384,17 @@ class Scenario:
             ("controller.velocity_bandwidth_rad_s", c.velocity_bandwidth_rad_s),
         ):
             checks.append(functools.partial(_positive, key, value))
+        for key in TASK_SPACE_GAINS:
+            value = getattr(c, key)
+            checks.append(functools.partial(
+                _require, math.isfinite(value) and value >= 0,
+                f"controller.{key} must be a finite number >= 0, got {value!r} (a gain of "
+                "the impedance/admittance/parallel baselines; the unit is in the key)"))
+        for key in ("admittance_mass_kg", "admittance_damping_N_s_m",
+                    "admittance_inner_stiffness_N_m"):
+            checks.append(functools.partial(
+                _require, getattr(c, key) > 0,
+                f"controller.{key} must be > 0, got {getattr(c, key)!r}"))
         checks += [
             functools.partial(_require, w.damping_N_s_m >= 0,
                               "wall.damping_N_s_m must be >= 0 N s/m"),
@@ -768,6 +803,8 @@ def build(
             mode=md,
             velocity_bandwidth=cs.velocity_bandwidth_rad_s,
         )
+    elif kind in ("impedance", "admittance", "parallel"):
+        ctrl = _task_space_controller(kind, cs, robot, q_d, model_wall, ref.force_N, md)
     else:
         ctrl = PDGravityController(
             robot,
@@ -811,6 +848,36 @@ def build(
         w2,
         w0,
     )
+
+
+def _task_space_controller(kind: str, cs: ControllerSpec, robot: Any, q_d: FloatArray,
+                           wall: Any, force: float, mode: str) -> Any:
+    """The impedance, admittance or parallel baseline of ``cs`` (gains in its keys)."""
+    common: dict[str, Any] = dict(posture_stiffness=cs.posture_stiffness_N_m_rad,
+                  posture_damping=cs.posture_damping_N_m_s_rad, mode=mode,
+                  velocity_bandwidth=cs.velocity_bandwidth_rad_s)
+    if kind == "impedance":
+        from pegasus.control.impedance import ImpedanceController
+
+        return ImpedanceController(
+            robot, q_d, wall.n, stiffness_normal=cs.impedance_stiffness_normal_N_m,
+            stiffness_tangent=cs.impedance_stiffness_tangent_N_m,
+            damping_normal=cs.impedance_damping_normal_N_s_m,
+            damping_tangent=cs.impedance_damping_tangent_N_s_m, force_ref=force, **common)
+    if kind == "admittance":
+        from pegasus.control.admittance import AdmittanceController
+
+        return AdmittanceController(
+            robot, q_d, wall.n, mass=cs.admittance_mass_kg, damping=cs.admittance_damping_N_s_m,
+            stiffness=cs.admittance_stiffness_N_m, force_ref=force,
+            inner_stiffness=cs.admittance_inner_stiffness_N_m,
+            inner_damping=cs.admittance_inner_damping_N_s_m, **common)
+    from pegasus.control.parallel import ParallelForcePositionController
+
+    return ParallelForcePositionController(
+        robot, q_d, wall.n, position_stiffness=cs.parallel_stiffness_N_m,
+        damping=cs.parallel_damping_N_s_m, force_ref=force, force_gain=cs.parallel_force_gain,
+        force_integral_gain=cs.parallel_force_integral_gain_1_s, **common)
 
 
 @dataclass

@@ -130,7 +130,8 @@ def test_approach_states_rest_and_speed_are_where_they_say():
 
 # The README's rebound table (pegasus rebounds, default grid), re-derived on a small grid:
 # k in {1e3, 5e4} N/m x {start, rest} x {250, 1000} Hz, output mode, 1.5 s.
-SMALL = ReboundGrid(modes=("output",), stiffness_N_m=(1e3, 5e4), approaches=("start", "rest"),
+SMALL = ReboundGrid(controllers=("smc-hinf", "smc", "computed-torque", "pd"), modes=("output",),
+                    stiffness_N_m=(1e3, 5e4), approaches=("start", "rest"),
                     control_rates_hz=(250.0, 1000.0))
 
 

@@ -283,7 +283,8 @@ def add_rebounds_command(subparsers: Any) -> None:
                    help="base scenario (default: the paper's)")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="directory for rebounds.csv, rebounds.png and the per-approach tables")
-    p.add_argument("--controllers", metavar="LIST", help="default: smc-hinf,smc,computed-torque,pd")
+    p.add_argument("--controllers", metavar="LIST",
+                   help="default: smc-hinf,smc,computed-torque,pd,impedance,admittance,parallel")
     p.add_argument("--modes", metavar="LIST", help="default: output,full")
     p.add_argument("--stiffness", metavar="LIST", help="wall k [N/m], default: 1e3,1e4,3e4,5e4")
     p.add_argument("--approaches", metavar="LIST", help="start,rest,speed (default: all)")

@@ -1,0 +1,151 @@
+"""Admittance control: the measured force drives a virtual mass-spring-damper (compiled law).
+
+Along the wall normal n (of the controller's model), the displacement e [m] of the
+reference into the wall obeys
+
+    M_a e'' + D_a e' + K_a e = F_d - F
+
+(F the measured contact force, `Sample.contact_force`: the plant's wall force, an ideal sensor
+for now), integrated at the control rate by semi-implicit Euler (e' += e'' Ts, e += e' Ts).
+The reference x_r = x_0 - e n starts at the tip's normal coordinate at the first sample
+(x_0: the tangential part of x_d, the tip at q_d, and the normal coordinate of the initial
+tip), so out of contact the reference walks toward the wall at the speed F_d / D_a that the
+damper sets. An inner Cartesian position loop (ros2_control's admittance controller's
+structure with a Cartesian inner loop) tracks it:
+
+    tau = G(q) + J^T (K_i (x_r - x) - D_i xdot) + N(q) (K_q (q_d - q) - D_q v).
+
+With K_a = 0 (the default) the steady state is F = F_d exactly (the damper integrates the
+force error); K_a > 0 leaves F_d - F = K_a e.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple, cast
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from pegasus.control import _task_space as ts
+from pegasus.control._task_space import _add_jt, _add_null_space, _task_terms, _velocity
+from pegasus.control.base import Measurement
+from pegasus.control.compiled import CompiledController
+from pegasus.dynamics.model import as_vector
+
+FloatArray = NDArray[np.float64]
+
+
+class AdmittanceParams(NamedTuple):
+    """The compiled admittance law's parameters (module docstring)."""
+
+    plant: Any
+    x_0: FloatArray
+    normal: FloatArray
+    mass: float
+    damping: float
+    stiffness: float
+    force_ref: float
+    inner_kp: float
+    inner_kd: float
+    q_d: FloatArray
+    kq: FloatArray
+    dq: FloatArray
+    null_damping: float
+    output_mode: bool
+    bandwidth: float
+    qu: FloatArray
+    zero: FloatArray
+    hu: FloatArray
+    tip: FloatArray
+    Ju: FloatArray
+    J: FloatArray
+    g: FloatArray
+    v: FloatArray
+    xdot: FloatArray
+    f: FloatArray
+    A: FloatArray
+    w: FloatArray
+    y: FloatArray
+
+
+def _admittance_law(p: Any, state: Any, sample: Any, tau: Any) -> None:
+    """One sample (state: [q_prev, v_hat, e [m], e' [m/s]])."""
+    q = sample.q
+    n = q.shape[0]
+    _task_terms(p.plant, q, p.qu, p.zero, p.hu, p.tip, p.Ju, p.J, p.g)
+    _velocity(p.output_mode, p.bandwidth, sample.sample_time, q, sample.v, state,
+              p.v)
+    h = sample.sample_time
+    e = state[2 * n]
+    de = state[2 * n + 1]
+    dde = (p.force_ref - sample.contact_force - p.damping * de - p.stiffness * e) / p.mass
+    de += dde * h
+    e += de * h
+    state[2 * n] = e
+    state[2 * n + 1] = de
+    for m in range(3):
+        acc = 0.0
+        for j in range(n):
+            acc += p.J[m, j] * p.v[j]
+        xr = p.x_0[m] - e * p.normal[m]
+        p.f[m] = p.inner_kp * (xr - p.tip[m]) - p.inner_kd * acc
+    for i in range(n):
+        tau[i] = p.g[i]
+    _add_jt(p.J, p.f, tau)
+    _add_null_space(p.J, q, p.q_d, p.v, p.kq, p.dq, p.null_damping, p.A, p.w,
+                    p.y, tau)
+
+
+class AdmittanceController(ts.TaskSpaceController, CompiledController):
+    """Admittance control with a Cartesian inner position loop (module docstring).
+
+    Args:
+        robot: the controller's model.
+        q_d: set point [rad], shape (n,) (tangential reference: the tip there; posture).
+        normal: the model wall's normal (world axes, out of the wall).
+        mass: M_a [kg] > 0.
+        damping: D_a [N s/m] > 0.
+        stiffness: K_a [N/m] >= 0.
+        force_ref: F_d [N] >= 0.
+        inner_stiffness: K_i [N/m] > 0 of the inner loop.
+        inner_damping: D_i [N s/m] >= 0.
+        posture_stiffness, posture_damping, null_damping, mode, velocity_bandwidth: as
+            `pegasus.control.impedance.ImpedanceController`.
+
+    Raises:
+        ParameterError: a negative, zero (where > 0 is needed) or non-finite gain, named.
+    """
+
+    def __init__(self, robot: Any, q_d: ArrayLike, normal: ArrayLike, *, mass: float,
+                 damping: float, stiffness: float, force_ref: float, inner_stiffness: float,
+                 inner_damping: float, posture_stiffness: Any = 0.0,
+                 posture_damping: Any = 0.0, null_damping: float = 1e-4, mode: str = "full",
+                 velocity_bandwidth: float = 300.0) -> None:
+        n = robot.n
+        qd = np.array(as_vector("q_d", q_d, n), dtype=float)
+        out = ts.check_mode(mode, velocity_bandwidth)
+        self.x_d = np.array(robot.tip_position(qd), dtype=float)
+        params = AdmittanceParams(
+            plant=ts.packed_model(robot), x_0=self.x_d.copy(), normal=ts.unit_normal(normal),
+            mass=ts.positive("admittance mass [kg]", mass),
+            damping=ts.positive("admittance damping [N s/m]", damping),
+            stiffness=ts.nonneg("admittance stiffness [N/m]", stiffness),
+            force_ref=ts.nonneg("force_ref [N]", force_ref),
+            inner_kp=ts.positive("admittance inner_stiffness [N/m]", inner_stiffness),
+            inner_kd=ts.nonneg("admittance inner_damping [N s/m]", inner_damping),
+            q_d=qd,
+            kq=ts.per_joint("admittance posture_stiffness [N m/rad]", posture_stiffness, n),
+            dq=ts.per_joint("admittance posture_damping [N m s/rad]", posture_damping, n),
+            null_damping=ts.positive("null_damping [m^2]", null_damping),
+            output_mode=out, bandwidth=float(velocity_bandwidth), **ts.scratch(n))
+        self.robot, self.q_d = robot, qd
+        super().__init__(ts.compile_law(_admittance_law), params, n,
+                         state=np.zeros(2 * n + 2))
+
+    def reset(self, measurement: Measurement) -> None:
+        """Restart the virtual dynamics at rest at the measured tip's normal coordinate."""
+        super().reset(measurement)
+        p = cast(AdmittanceParams, self.params)
+        nv = p.normal
+        tip = np.asarray(self.robot.tip_position(measurement.q), dtype=float)
+        p.x_0[:] = self.x_d - float(nv @ (self.x_d - tip)) * nv
