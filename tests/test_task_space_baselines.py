@@ -123,6 +123,7 @@ def test_paper_scenario_with_each_baseline(kind: str) -> None:
     """The paper's arm (output feedback, friction, w1) ends near F_d without diverging."""
     run = run_scenario(pegasus.paper_scenario(), controller=kind)
     assert run.error is None
+    assert run.result.info["controller"] == "compiled"  # the law ran in the compiled loop
     assert abs(run.metrics["final_force_N"] - F_D) < 0.5  # 2 %: impedance has no force loop
 
 
