@@ -41,6 +41,8 @@ FloatArray = NDArray[np.float64]
 _KERNEL_DEPS = ("_k_fk", "_k_tip", "_k_tip_jacobian", "_k_bodies", "_k_nle", "_mv_into",
                 "_mm_into", "_mtv_into")
 _HELPERS = ("_task_terms", "_velocity", "_add_jt", "_add_null_space")
+_PUBLIC = {"task_terms": "_task_terms", "velocity": "_velocity", "add_jt": "_add_jt",
+           "add_null_space": "_add_null_space"}  # the names `pegasus.control.task_space` gives
 _COMPILED: dict[str, Any] = {}
 _ENV: dict[str, Any] = {}
 
@@ -155,6 +157,8 @@ def compile_law(law: Any) -> Any:
                 types.FunctionType(src.__code__, _ENV, name))
     env = dict(_ENV)
     env.update({k: v for k, v in law.__globals__.items() if k not in env})
+    env.update({public: _ENV[name] for public, name in _PUBLIC.items()
+                if law.__globals__.get(public) is globals()[name]})  # imported helpers only
     fn = numba.njit(nogil=True)(types.FunctionType(law.__code__, env, law.__name__))
     fn.__doc__ = law.__doc__
     _COMPILED[key] = fn
