@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -31,6 +32,7 @@ from pegasus.scenario.parsing import (
 from pegasus.scenario.sections import (
     CONTROLLERS,
     MODES,
+    TASK_SPACE_GAINS,
     ControllerSpec,
     DisturbanceSpec,
     FrictionSpec,
@@ -246,6 +248,17 @@ class Scenario:
             ("controller.velocity_bandwidth_rad_s", c.velocity_bandwidth_rad_s),
         ):
             checks.append(functools.partial(_positive, key, value))
+        for key in TASK_SPACE_GAINS:
+            value = getattr(c, key)
+            checks.append(functools.partial(
+                _require, math.isfinite(value) and value >= 0,
+                f"controller.{key} must be a finite number >= 0, got {value!r} (a gain of "
+                "the impedance/admittance/parallel baselines; the unit is in the key)"))
+        for key in ("admittance_mass_kg", "admittance_damping_N_s_m",
+                    "admittance_inner_stiffness_N_m"):
+            checks.append(functools.partial(
+                _require, getattr(c, key) > 0,
+                f"controller.{key} must be > 0, got {getattr(c, key)!r}"))
         checks += [
             functools.partial(_require, w.damping_N_s_m >= 0,
                               "wall.damping_N_s_m must be >= 0 N s/m"),

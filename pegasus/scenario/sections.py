@@ -35,7 +35,16 @@ __all__ = [
 ]
 
 
-CONTROLLERS = ("smc-hinf", "smc", "computed-torque", "pd")
+#: the task-space baselines' gain keys of [controller] (each >= 0; unit in the name)
+TASK_SPACE_GAINS = (
+    "impedance_stiffness_normal_N_m", "impedance_stiffness_tangent_N_m",
+    "impedance_damping_normal_N_s_m", "impedance_damping_tangent_N_s_m", "admittance_mass_kg",
+    "admittance_damping_N_s_m", "admittance_stiffness_N_m", "admittance_inner_stiffness_N_m",
+    "admittance_inner_damping_N_s_m", "parallel_stiffness_N_m", "parallel_damping_N_s_m",
+    "parallel_force_gain", "parallel_force_integral_gain_1_s", "posture_stiffness_N_m_rad",
+    "posture_damping_N_m_s_rad",
+)
+CONTROLLERS = ("smc-hinf", "smc", "computed-torque", "pd", "impedance", "admittance", "parallel")
 MODES = ("output", "full")
 
 
@@ -138,6 +147,21 @@ class ControllerSpec:
     ct_kd: tuple[float, ...] = (47.0, 39.0, 39.0)
     model_stiffness_scale: float = 1.0
     model_wall_offset_m: float = 0.0
+    impedance_stiffness_normal_N_m: float = 1000.0
+    impedance_stiffness_tangent_N_m: float = 1000.0
+    impedance_damping_normal_N_s_m: float = 60.0
+    impedance_damping_tangent_N_s_m: float = 60.0
+    admittance_mass_kg: float = 1.0
+    admittance_damping_N_s_m: float = 500.0
+    admittance_stiffness_N_m: float = 0.0
+    admittance_inner_stiffness_N_m: float = 3000.0
+    admittance_inner_damping_N_s_m: float = 40.0
+    parallel_stiffness_N_m: float = 1000.0
+    parallel_damping_N_s_m: float = 60.0
+    parallel_force_gain: float = 0.2
+    parallel_force_integral_gain_1_s: float = 5.0
+    posture_stiffness_N_m_rad: float = 2.0
+    posture_damping_N_m_s_rad: float = 0.5
 
 
 @dataclass(frozen=True)
