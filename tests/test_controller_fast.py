@@ -3,9 +3,11 @@ straightforward implementation of the same law on the public, validated API (the
 object in the loop: ``compiled_controller=False``; the compiled law is tested in
 tests/test_controller_kernel.py).
 
-Tolerance: 1e-12, but the fast path does the same floating-point operations in the same
-order, so the trajectories are expected to be bit-identical (the closed loop with a sampled
-sign would amplify any rounding difference, so a match here is a strong check).
+Tolerances: 1e-12 per call. The controllers' torque runs their compiled law (element loops,
+not numpy's BLAS products), so a closed-loop trajectory equals the public-API law to
+rounding, amplified by the sampled sign over 500 samples (measured 2.3e-12 rad): closed loops
+are compared at CLOSED_LOOP_TOL = 1e-9, still far below any physical effect (the quasi-sliding
+band is ~1e-4 rad/s).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from pegasus.observer.hinf_observer import HinfObserver
 from pegasus.observer.velocity import DahlEstimator, FilteredDifferentiator
 
 TOL = 1e-12
+CLOSED_LOOP_TOL = 1e-9
 METHOD = "compiled" if numba_available() else "fast"
 WALL = Wall.paper(0.45, 1000.0)
 FRICTION = DahlFriction((0.05, 0.05, 0.02), (10.0, 10.0, 5.0), (0.1, 0.1, 0.05))
@@ -111,10 +114,12 @@ def _run(robot, ctrl, duration=0.5):
 def _assert_same(a, b):
     assert a.t.shape == b.t.shape
     for name in ("t", "q", "v", "friction_state", "tau", "contact_force", "gap"):
-        np.testing.assert_allclose(getattr(a, name), getattr(b, name), atol=TOL, rtol=0)
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), atol=CLOSED_LOOP_TOL,
+                                   rtol=0)
     assert a.telemetry.keys() == b.telemetry.keys()
     for k in a.telemetry:
-        np.testing.assert_allclose(a.telemetry[k], b.telemetry[k], atol=TOL, rtol=0)
+        np.testing.assert_allclose(a.telemetry[k], b.telemetry[k], atol=CLOSED_LOOP_TOL,
+                                   rtol=0)
     assert [e.kind for e in a.events] == [e.kind for e in b.events]
 
 

@@ -143,13 +143,37 @@ class ComputedTorqueController(Controller):
         self._sigma0 = np.zeros(self.n) if friction is None else np.asarray(friction.sigma0)
         self._estimator = JointStateEstimator(self.n, mode, friction, velocity_bandwidth)
         self._tele: dict[str, FloatArray] = {}
+        self._kernel: Any = None  # the compiled law, packed at reset
 
     def reset(self, measurement: Measurement) -> None:
-        """Start the estimators."""
+        """Start the estimators; pack the compiled law (`kernels._k_ct`)."""
+        from pegasus.integration.controller_params import _CtKernel
+
         self._estimator.reset(measurement)
+        self._kernel = _CtKernel.pack(self)
 
     def torque(self, measurement: Measurement) -> FloatArray:
-        """The computed torque [N m], shape (n,)."""
+        """The computed torque [N m], shape (n,).
+
+        The compiled law `pegasus.integration.kernels._k_ct`, the same function the compiled
+        sample loop calls; the estimators' state is copied in and back, so the object stays
+        its owner. A robot the kernels do not support runs `_torque_python`.
+        """
+        k = self._kernel
+        if k is None:
+            return self._torque_python(measurement)
+        _measured("measurement.q", measurement.q, self.n)
+        if self._estimator.mode == "full":
+            _measured("measurement.v", measurement.v, self.n)
+        from pegasus.control.compiled import sample_of
+
+        k.load()
+        k.step(sample_of(measurement))
+        k.store()
+        return k.u.copy()
+
+    def _torque_python(self, measurement: Measurement) -> FloatArray:
+        """Python variant of the law, for robots the compiled kernels do not support."""
         robot = self.robot
         q = _measured("measurement.q", measurement.q, self.n)
         x3, x4 = self._estimator._update_unchecked(measurement, q)

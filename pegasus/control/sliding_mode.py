@@ -32,7 +32,7 @@ import math
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -261,6 +261,7 @@ class SlidingModeController(Controller):
         self._estimator = JointStateEstimator(self.n, mode, friction, velocity_bandwidth)
         self._att_seen: Attenuator | None = None
         self._att_fast: Callable[[FloatArray], FloatArray] | None = None
+        self._kernel: Any = None  # the compiled law `kernels._k_smc`, packed at reset
 
     # ----------------------------------------------------------------------------------
     def reset(self, measurement: Measurement) -> None:
@@ -272,6 +273,9 @@ class SlidingModeController(Controller):
         self.eta = self._nu * self.x1 + self._mu * (q - self.q_d) + x3
         if self.attenuator is not None:
             self.attenuator.reset(q)
+        from pegasus.integration.controller_params import _SmcKernel
+
+        self._kernel = _SmcKernel.pack(self)
 
     def sliding_surface(self, x2: FloatArray, x3: FloatArray) -> FloatArray:
         """S = nu x1 + mu x2 + x3 - eta (12) [rad/s], shape (n,), with the current x1, eta."""
@@ -285,9 +289,36 @@ class SlidingModeController(Controller):
     def torque(self, measurement: Measurement) -> FloatArray:
         """The law (13) at this sample [N m], shape (n,); advances x1, eta and observers.
 
-        The measurement is validated once here (finite, shape (n,)); the model and the
-        observers are then called through their unchecked private methods, with q mapped to
-        URDF coordinates once (same arithmetic as the public methods, so the same torque).
+        The compiled law `pegasus.integration.kernels._k_smc`, the same function the
+        compiled sample loop calls: the object's state (x1, eta, the estimators' and the
+        attenuator's states) is copied into the law's state array, advanced by one sample
+        and copied back, so the object stays the owner of its state. The options are those
+        of the last `reset`. The variants `_k_smc` does not implement (the printed eq-7
+        feed-forward, an attenuator other than a plain linear-g1 `HinfObserver`, a subclass,
+        a robot the kernels do not support) run `_torque_python`.
+        """
+        k = self._kernel
+        if k is None or k.ctrl is not self or self.attenuator is not k.attenuator:
+            return self._torque_python(measurement)
+        n = self.n
+        _measured("measurement.q", measurement.q, n)
+        if self.mode == "full":
+            _measured("measurement.v", measurement.v, n)
+        from pegasus.control.compiled import sample_of
+
+        k.load()
+        k.step(sample_of(measurement))
+        k.store()
+        return k.u.copy()
+
+    def _torque_python(self, measurement: Measurement) -> FloatArray:
+        """Python variant of law (13), for the ablations `_k_smc` does not implement.
+
+        The printed eq-7 contact feed-forward (``contact_feedforward="printed"``), an
+        attenuator other than a plain `HinfObserver` with the linear g1 (the nonlinear g1
+        ablation, a user's attenuator), subclasses, and robots the compiled kernels do not
+        support. The measurement is validated once here (finite, shape (n,)); the model and
+        the observers are then called through their unchecked private methods.
         """
         n = self.n
         robot = self.robot

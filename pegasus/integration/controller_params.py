@@ -144,13 +144,23 @@ class _LawKernel:
     @classmethod
     def of(cls, ctrl: Any) -> _LawKernel | None:
         """The kernel of a compiled controller (after its `reset`), or None (Python)."""
-        from pegasus.control.baselines import PDGravityController
+        from pegasus.control.baselines import ComputedTorqueController, PDGravityController
         from pegasus.control.compiled import CompiledController
 
         if isinstance(ctrl, CompiledController):
             return cls(ctrl.law, ctrl.params, ctrl.state, ctrl.tele, ctrl.n)
         if type(ctrl) is PDGravityController and "torque" not in vars(ctrl):
             return ctrl._kernel
+        if type(ctrl) is ComputedTorqueController and "torque" not in vars(ctrl):
+            kc: _LawKernel | None = ctrl._kernel
+            if isinstance(kc, _CtKernel):
+                kc.load()
+            return kc
+        k = getattr(ctrl, "_kernel", None)
+        if (isinstance(k, _SmcKernel) and k.ctrl is ctrl and k.attenuator is ctrl.attenuator
+                and _SmcKernel.supported(ctrl)):
+            k.load()  # the kernel the controller packed at its reset (its own torque runs it)
+            return k
         return _SmcKernel.pack(ctrl)
 
     def step(self, sample: Any) -> None:
@@ -180,6 +190,7 @@ class _SmcKernel(_LawKernel):
         super().__init__(_compiled()["_k_smc"], params, np.zeros(7 * ctrl.n),
                          params.telemetry, ctrl.n)
         self.ctrl = ctrl
+        self.attenuator = ctrl.attenuator  # the attenuator packed (its matrices are in params)
 
     def record_telemetry(self, rec: Any, t: FloatArray, rows: FloatArray) -> None:
         """The law's row layout [s, u_inf, x3_hat, x4_hat, F] (`split_telemetry`)."""
@@ -322,3 +333,118 @@ class _PdKernel(_LawKernel):
         return cls(_compiled()["_k_pd"], params, state, params.telemetry, n)
 
     telemetry_keys = ("x3_hat",)
+
+
+class CtParams(NamedTuple):
+    """`ComputedTorqueController` compiled (`pegasus.integration.kernels._k_ct`).
+
+    plant: the controller's robot packed for the kernels; q_d [rad], kp [1/s^2], kd [1/s],
+    sigma0 [N m s/rad] (n,). The estimators' constants and the wall model have the names
+    and meanings of `SmcParams` (the two laws share `_k_estimate` and `_k_model_terms`).
+    The remaining fields are scratch, and telemetry (2 n,): [x3, x4].
+    """
+
+    plant: Any
+    q_d: FloatArray
+    kp: FloatArray
+    kd: FloatArray
+    sigma0: FloatArray
+    output_mode: bool
+    dahl_model: bool
+    jacobian_feedforward: bool
+    has_wall_model: bool
+    wall_normal: FloatArray
+    wall_point: FloatArray
+    wall_stiffness: float
+    wall_damping: float
+    diff_pole: float
+    diff_ts: float
+    dahl_ts: float
+    dahl_sigma1: FloatArray
+    dahl_coulomb: FloatArray
+    x3: FloatArray
+    x4: FloatArray
+    inner: FloatArray
+    q_urdf: FloatArray
+    x3_urdf: FloatArray
+    h_urdf: FloatArray
+    h: FloatArray
+    tau_c: FloatArray
+    M_urdf: FloatArray
+    M: FloatArray
+    TM: FloatArray
+    tip: FloatArray
+    tip_jacobian_urdf: FloatArray
+    tip_jacobian: FloatArray
+    telemetry: FloatArray
+
+
+class _CtKernel(_LawKernel):
+    """A `ComputedTorqueController` as `_k_ct`: the controller's own torque runs this kernel.
+
+    The controller object stays the owner of the estimators' state: `load` copies it into
+    the state array [q_prev, v_hat, z_hat] (3 n,) and `store` copies it back.
+    """
+
+    telemetry_keys = ("x3_hat", "x4_hat")
+
+    def __init__(self, ctrl: Any, params: CtParams) -> None:
+        from pegasus.integration.kernels import _compiled
+
+        super().__init__(_compiled()["_k_ct"], params, np.zeros(3 * ctrl.n),
+                         params.telemetry, ctrl.n)
+        self.ctrl = ctrl
+
+    @classmethod
+    def pack(cls, ctrl: Any) -> _CtKernel | None:
+        """Pack ``ctrl`` after its estimator's reset, or None if the robot is unsupported."""
+        Pc = _kernel_params(_Plant(ctrl.robot, None, None, None, None))
+        if Pc is None:
+            return None
+        n = ctrl.n
+        est = ctrl._estimator
+        wall = ctrl.wall
+        output = est.mode == "output"
+        dahl = output and est._dahl is not None
+        params = CtParams(
+            plant=Pc, q_d=np.array(ctrl.q_d, dtype=float), kp=np.array(ctrl.kp, dtype=float),
+            kd=np.array(ctrl.kd, dtype=float), sigma0=np.array(ctrl._sigma0, dtype=float),
+            output_mode=output, dahl_model=est.friction is not None,
+            jacobian_feedforward=True, has_wall_model=wall is not None,
+            wall_normal=np.array(wall.n, dtype=float) if wall is not None else np.zeros(3),
+            wall_point=np.array(wall.p, dtype=float) if wall is not None else np.zeros(3),
+            wall_stiffness=float(wall.stiffness) if wall is not None else 0.0,
+            wall_damping=float(wall.damping) if wall is not None else 0.0,
+            diff_pole=float(est._diff._a) if output else 0.0,
+            diff_ts=float(est._diff._ts) if output else 0.0,
+            dahl_ts=float(est._dahl._ts) if dahl else 0.0,
+            dahl_sigma1=np.array(est._dahl._s1, dtype=float) if dahl else np.ones(n),
+            dahl_coulomb=np.array(est._dahl._fc, dtype=float) if dahl else np.ones(n),
+            x3=np.zeros(n), x4=np.zeros(n), inner=np.zeros(n), q_urdf=np.zeros(n),
+            x3_urdf=np.zeros(n), h_urdf=np.zeros(n), h=np.zeros(n), tau_c=np.zeros(n),
+            M_urdf=np.zeros((n, n)), M=np.zeros((n, n)), TM=np.zeros((n, n)),
+            tip=np.zeros(3), tip_jacobian_urdf=np.zeros((3, n)), tip_jacobian=np.zeros((3, n)),
+            telemetry=np.zeros(2 * n),
+        )
+        k = cls(ctrl, params)
+        k.load()
+        return k
+
+    def load(self) -> None:
+        """Copy the controller's estimator state into the state array."""
+        n, est, cs = self.n, self.ctrl._estimator, self.state
+        if est.mode == "output":
+            cs[0:n], cs[n : 2 * n] = est._diff._q_prev, est._diff._v
+            if est._dahl is not None:
+                cs[2 * n : 3 * n] = est._dahl._z
+
+    def store(self) -> None:
+        """Write the state array back into the controller's estimators."""
+        n, c, cs = self.n, self.ctrl, self.state
+        est = c._estimator
+        if est.mode == "output":
+            est._diff._q_prev = cs[0:n].copy()
+            est._diff._v = cs[n : 2 * n].copy()
+            if est._dahl is not None:
+                est._dahl._z = cs[2 * n : 3 * n].copy()
+        c._tele = {"x3_hat": self.tele[0:n].copy(), "x4_hat": self.tele[n:].copy()}

@@ -459,36 +459,14 @@ def _k_sign(x: float) -> float:
     return x
 
 
-def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
-    """One sample of `SlidingModeController.torque` (law 13, observers 35-36) into u (n,).
-
-    The compiled law's door signature (`pegasus.control.compiled`): p, the law's named
-    parameters (`pegasus.integration.controller_params.SmcParams`: gains, options, the
-    controller's model ``p.plant``, observer matrices, scratch, telemetry); state
-    [x1, eta, q_prev, v_hat, z_hat, xi] (7 n,), advanced in place; m, the sample
-    (`pegasus.control.compiled.Sample`: m.q measured positions [rad], m.v, m.z true velocity
-    and Dahl state, read in full mode only). Writes p.telemetry (4 n + 1,):
-    [s, u_inf, x3, x4, model contact force F]. Same equations in the same order as the
-    Python controller, so the same torque to rounding.
+def _k_estimate(p: Any, m: Any, qprev: Any, vh: Any, zh: Any) -> None:
+    """(x3, x4) into p.x3, p.x4: the true v and Dahl state (full mode), or (output mode)
+    the filtered difference of q (state q_prev, v_hat) and the Dahl model driven by it
+    (state z_hat), as `pegasus.observer.joint_state.JointStateEstimator` defines them.
     """
-    plant = p.plant
-    T = plant.T  # q_urdf = T q
     q, v, z = m.q, m.v, m.z
     n = q.shape[0]
-    qd, lam, mu, nu, beta, sigma0, phi = p.q_d, p.lambda_, p.mu, p.nu, p.beta, p.sigma0, p.phi
-    x2, x3, x4, uinf, s, sw, inner = p.x2, p.x3, p.x4, p.u_inf, p.s, p.switch, p.inner
-    qu, x3u, hu, hp, tc = p.q_urdf, p.x3_urdf, p.h_urdf, p.h, p.tau_c
-    Mu, Mt, TM, J, Jp, tip = p.M_urdf, p.M, p.TM, p.tip_jacobian_urdf, p.tip_jacobian, p.tip
-    tele = p.telemetry
-    x1 = state[0:n]
-    eta = state[n : 2 * n]
-    qprev = state[2 * n : 3 * n]
-    vh = state[3 * n : 4 * n]
-    zh = state[4 * n : 5 * n]
-    xi = state[5 * n : 7 * n]
-    for i in range(n):
-        x2[i] = q[i] - qd[i]
-    # (x3, x4): true (full mode) or filtered difference and Dahl model (output mode)
+    x3, x4 = p.x3, p.x4
     if p.output_mode:
         for i in range(n):
             diff = (q[i] - qprev[i]) / p.diff_ts
@@ -508,33 +486,17 @@ def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
         for i in range(n):
             x3[i] = v[i]
             x4[i] = z[i] if p.dahl_model else 0.0
-    # u_inf = Ck xi, then xi <- Ad xi + Bd (q - q_d) (eq 35-36, exact ZOH)
-    if p.has_attenuator:
-        xn = p.xi_next
-        _mv_into(p.Ck, xi, uinf)
-        _mv_into(p.Ad, xi, xn)
-        for r in range(2 * n):
-            acc = 0.0
-            for i in range(n):
-                acc += p.Bd[r, i] * (q[i] - p.attenuator_q_d[i])
-            xn[r] += acc
-        for r in range(2 * n):
-            xi[r] = xn[r]
-    else:
-        for i in range(n):
-            uinf[i] = 0.0
-    for i in range(n):
-        s[i] = nu[i] * x1[i] + mu[i] * x2[i] + x3[i] - eta[i]
-        if p.boundary_layer:
-            sw[i] = min(max(s[i] / phi[i], -1.0), 1.0)
-        else:
-            sw[i] = _k_sign(s[i])
-        if p.printed_law:
-            inner[i] = x2[i] + x3[i] - uinf[i] + lam[i] * s[i]
-        else:
-            inner[i] = nu[i] * x2[i] + mu[i] * x3[i] - uinf[i] + lam[i] * s[i]
-        if p.beta_in_acceleration:
-            inner[i] = inner[i] + beta[i] * sw[i]
+
+
+def _k_model_terms(p: Any, q: Any, x3: Any) -> float:
+    """The controller's model at (q, x3): p.h = C(q, x3) x3 + G(q), p.M = M(q), and the
+    contact feed-forward p.tau_c = J(q)^T F n of its wall model (eq 6); returns F [N].
+    """
+    plant = p.plant
+    T = plant.T
+    n = q.shape[0]
+    qu, x3u, hu, hp, tc = p.q_urdf, p.x3_urdf, p.h_urdf, p.h, p.tau_c
+    Mu, Mt, TM, J, Jp, tip = p.M_urdf, p.M, p.TM, p.tip_jacobian_urdf, p.tip_jacobian, p.tip
     ident = plant.identity
     if ident:
         for i in range(n):
@@ -584,6 +546,64 @@ def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
         _mtv_into(T, hu, hp)
         _mm_into(T.T, Mu, TM)  # M = (T^T Mu) T
         _mm_into(TM, T, Mt)
+    return F
+
+
+def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
+    """One sample of `SlidingModeController.torque` (law 13, observers 35-36) into u (n,).
+
+    The compiled law's door signature (`pegasus.control.compiled`): p, the law's named
+    parameters (`pegasus.integration.controller_params.SmcParams`: gains, options, the
+    controller's model ``p.plant``, observer matrices, scratch, telemetry); state
+    [x1, eta, q_prev, v_hat, z_hat, xi] (7 n,), advanced in place; m, the sample
+    (`pegasus.control.compiled.Sample`: m.q measured positions [rad], m.v, m.z true velocity
+    and Dahl state, read in full mode only). Writes p.telemetry (4 n + 1,):
+    [s, u_inf, x3, x4, model contact force F]. Same equations in the same order as the
+    Python controller, so the same torque to rounding.
+    """
+    q = m.q
+    n = q.shape[0]
+    qd, lam, mu, nu, beta, sigma0, phi = p.q_d, p.lambda_, p.mu, p.nu, p.beta, p.sigma0, p.phi
+    x2, x3, x4, uinf, s, sw, inner = p.x2, p.x3, p.x4, p.u_inf, p.s, p.switch, p.inner
+    hp, tc, Mt = p.h, p.tau_c, p.M
+    tele = p.telemetry
+    x1 = state[0:n]
+    eta = state[n : 2 * n]
+    qprev = state[2 * n : 3 * n]
+    vh = state[3 * n : 4 * n]
+    zh = state[4 * n : 5 * n]
+    xi = state[5 * n : 7 * n]
+    for i in range(n):
+        x2[i] = q[i] - qd[i]
+    _k_estimate(p, m, qprev, vh, zh)
+    # u_inf = Ck xi, then xi <- Ad xi + Bd (q - q_d) (eq 35-36, exact ZOH)
+    if p.has_attenuator:
+        xn = p.xi_next
+        _mv_into(p.Ck, xi, uinf)
+        _mv_into(p.Ad, xi, xn)
+        for r in range(2 * n):
+            acc = 0.0
+            for i in range(n):
+                acc += p.Bd[r, i] * (q[i] - p.attenuator_q_d[i])
+            xn[r] += acc
+        for r in range(2 * n):
+            xi[r] = xn[r]
+    else:
+        for i in range(n):
+            uinf[i] = 0.0
+    for i in range(n):
+        s[i] = nu[i] * x1[i] + mu[i] * x2[i] + x3[i] - eta[i]
+        if p.boundary_layer:
+            sw[i] = min(max(s[i] / phi[i], -1.0), 1.0)
+        else:
+            sw[i] = _k_sign(s[i])
+        if p.printed_law:
+            inner[i] = x2[i] + x3[i] - uinf[i] + lam[i] * s[i]
+        else:
+            inner[i] = nu[i] * x2[i] + mu[i] * x3[i] - uinf[i] + lam[i] * s[i]
+        if p.beta_in_acceleration:
+            inner[i] = inner[i] + beta[i] * sw[i]
+    F = _k_model_terms(p, q, x3)
     for i in range(n):
         acc = 0.0
         for c in range(n):
@@ -600,6 +620,33 @@ def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
         tele[2 * n + i] = x3[i]
         tele[3 * n + i] = x4[i]
     tele[4 * n] = F
+
+
+def _k_ct(p: Any, state: Any, m: Any, u: Any) -> None:
+    """One sample of `ComputedTorqueController` into u (n,) [N m]:
+
+    u = M(q) (-Kp x2 - Kd x3) + C(q, x3) x3 + G(q) + sigma0 x3 + x4 - tau_c(q).
+
+    The door signature of `pegasus.control.compiled`. p: `CtParams` (the controller's model
+    ``p.plant`` and wall, gains, the estimators' constants, scratch); state
+    [q_prev, v_hat, z_hat] (3 n,) of the estimators (output mode). The same estimators
+    (`_k_estimate`) and model terms (`_k_model_terms`) as the paper's law `_k_smc`. Writes
+    p.telemetry (2 n,): [x3, x4].
+    """
+    q = m.q
+    n = q.shape[0]
+    x3, x4, a, hp, tc, Mt = p.x3, p.x4, p.inner, p.h, p.tau_c, p.M
+    _k_estimate(p, m, state[0:n], state[n : 2 * n], state[2 * n : 3 * n])
+    for i in range(n):
+        a[i] = -p.kp[i] * (q[i] - p.q_d[i]) - p.kd[i] * x3[i]
+    _k_model_terms(p, q, x3)
+    for i in range(n):
+        acc = 0.0
+        for c in range(n):
+            acc += Mt[i, c] * a[c]
+        u[i] = acc + hp[i] + p.sigma0[i] * x3[i] + x4[i] - tc[i]
+        p.telemetry[i] = x3[i]
+        p.telemetry[n + i] = x4[i]
 
 
 def _k_pd(p: Any, state: Any, m: Any, u: Any) -> None:
@@ -978,7 +1025,7 @@ _KERNEL_NAMES = (
     "_k_rot_block", "_k_add_congruence", "_k_base_acceleration",
     "_k_rot", "_k_fk", "_k_tip",
     "_k_tip_jacobian", "_k_contact_u", "_k_bodies", "_k_aba", "_k_nle", "_k_crba", "_k_sign",
-    "_k_smc", "_k_pd", "_k_rhs", "_k_sample_info",
+    "_k_estimate", "_k_model_terms", "_k_smc", "_k_ct", "_k_pd", "_k_rhs", "_k_sample_info",
     "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_interval", "_k_samples",
 
     "_k_check",
@@ -986,7 +1033,8 @@ _KERNEL_NAMES = (
 _KERNELS: dict[str, Any] = {}
 _INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_force_act", "_k_motion_inv",
            "_k_rot_block", "_k_add_congruence",
-           "_k_base_acceleration", "_k_rot", "_k_tip", "_k_rhs", "_k_gap")
+           "_k_base_acceleration", "_k_rot", "_k_tip", "_k_rhs", "_k_gap", "_k_estimate",
+           "_k_model_terms")
 
 
 
@@ -1045,7 +1093,7 @@ def _compiled() -> dict[str, Any]:
 
 
 _LOOPS: dict[Any, Any] = {}
-_BUILTIN_LAWS = ("_k_pd",)  # laws of pegasus besides `_k_smc` whose loops are disk-cached
+_BUILTIN_LAWS = ("_k_pd", "_k_ct")  # laws of pegasus besides `_k_smc` whose loops are disk-cached
 
 
 def samples_loop(law: Any) -> Any:
