@@ -1,5 +1,6 @@
-"""The compiled sliding-mode law (`_k_smc`) and its rigid-body kernels against the Python
-controller and Pinocchio.
+"""The compiled sliding-mode law (`_k_smc`) and its rigid-body kernels against Pinocchio and
+the labelled Python variant of the law (`SlidingModeController._torque_python`: Pinocchio's
+model terms and numpy products; `torque` itself runs `_k_smc`).
 
 Tolerances: the kernels solve the same equations in the same order as the Python code but
 with their own rigid-body recursions (not Pinocchio's) and without BLAS, so results agree
@@ -91,7 +92,7 @@ def _replay(changes: dict, duration: float = 0.6):
             kc_obj.reset(m)
             kc = _SmcKernel.pack(kc_obj)
             assert kc is not None
-        u_py = py.torque(m)
+        u_py = py._torque_python(m)
         k["_k_smc"](kc.params, kc.state, sample_of(m), kc.u)
         scale = max(1.0, float(np.max(np.abs(u_py))))
         worst = max(worst, float(np.max(np.abs(u_py - kc.u))) / scale)

@@ -459,28 +459,67 @@ def _k_sign(x: float) -> float:
     return x
 
 
+def _k_filtered_difference(a: float, ts: float, q: Any, qprev: Any, vh: Any, out: Any) -> None:
+    """One sample of the filtered difference (`observer.velocity.FilteredDifferentiator`).
+
+    v_hat <- a v_hat + (1 - a) (q - q_prev) / Ts, q_prev <- q, out = v_hat [rad/s] (n,);
+    a = exp(-bandwidth Ts) is the discrete pole. qprev and vh are advanced in place.
+    """
+    for i in range(q.shape[0]):
+        diff = (q[i] - qprev[i]) / ts
+        vh[i] = a * vh[i] + (1.0 - a) * diff
+        qprev[i] = q[i]
+        out[i] = vh[i]
+
+
+def _k_dahl_estimate(fc: Any, sigma1: Any, ts: float, v: Any, zh: Any, out: Any) -> None:
+    """One sample of the Dahl estimate x4_hat (`observer.velocity.DahlEstimator`, eq 5).
+
+    out = z_hat [N m] (n,) at this sample, then z_hat <- the exact solution of eq (5) over
+    Ts with v [rad/s] held: z_inf + (z - z_inf) exp(-sigma1 |v| Ts / Fc), z_inf = Fc sgn v.
+    """
+    for i in range(v.shape[0]):
+        zo = zh[i]
+        zinf = fc[i] * _k_sign(v[i])
+        decay = math.exp(-sigma1[i] * abs(v[i]) * ts / fc[i])
+        zh[i] = zinf + (zo - zinf) * decay
+        out[i] = zo
+
+
+def _k_attenuator(Ck: Any, Ad: Any, Bd: Any, q_d: Any, q: Any, xi: Any, xi_next: Any,
+                  u_inf: Any) -> None:
+    """One sample of the H-infinity attenuator (eqs 35-36, `observer.hinf_observer`).
+
+    u_inf = Ck xi [rad/s^2] (n,), then xi <- Ad xi + Bd (q - q_d) (the exact ZOH of the
+    linear observer, xi (2 n,) advanced in place; xi_next (2 n,) is scratch).
+    """
+    n = q.shape[0]
+    _mv_into(Ck, xi, u_inf)
+    _mv_into(Ad, xi, xi_next)
+    for r in range(2 * n):
+        acc = 0.0
+        for i in range(n):
+            acc += Bd[r, i] * (q[i] - q_d[i])
+        xi_next[r] += acc
+    for r in range(2 * n):
+        xi[r] = xi_next[r]
+
+
 def _k_estimate(p: Any, m: Any, qprev: Any, vh: Any, zh: Any) -> None:
-    """(x3, x4) into p.x3, p.x4: the true v and Dahl state (full mode), or (output mode)
-    the filtered difference of q (state q_prev, v_hat) and the Dahl model driven by it
-    (state z_hat), as `pegasus.observer.joint_state.JointStateEstimator` defines them.
+    """The estimates (x3, x4) into p.x3, p.x4 (`observer.joint_state.JointStateEstimator`).
+
+    Full mode: the true v and Dahl state. Output mode: the filtered difference of q (state
+    q_prev, v_hat) and the Dahl model driven by it (state z_hat).
     """
     q, v, z = m.q, m.v, m.z
     n = q.shape[0]
     x3, x4 = p.x3, p.x4
     if p.output_mode:
-        for i in range(n):
-            diff = (q[i] - qprev[i]) / p.diff_ts
-            vh[i] = p.diff_pole * vh[i] + (1.0 - p.diff_pole) * diff
-            qprev[i] = q[i]
-            x3[i] = vh[i]
-        for i in range(n):
-            if p.dahl_model:
-                zo = zh[i]
-                zinf = p.dahl_coulomb[i] * _k_sign(x3[i])
-                decay = math.exp(-p.dahl_sigma1[i] * abs(x3[i]) * p.dahl_ts / p.dahl_coulomb[i])
-                zh[i] = zinf + (zo - zinf) * decay
-                x4[i] = zo
-            else:
+        _k_filtered_difference(p.diff_pole, p.diff_ts, q, qprev, vh, x3)
+        if p.dahl_model:
+            _k_dahl_estimate(p.dahl_coulomb, p.dahl_sigma1, p.dahl_ts, x3, zh, x4)
+        else:
+            for i in range(n):
                 x4[i] = 0.0
     else:
         for i in range(n):
@@ -489,8 +528,10 @@ def _k_estimate(p: Any, m: Any, qprev: Any, vh: Any, zh: Any) -> None:
 
 
 def _k_model_terms(p: Any, q: Any, x3: Any) -> float:
-    """The controller's model at (q, x3): p.h = C(q, x3) x3 + G(q), p.M = M(q), and the
-    contact feed-forward p.tau_c = J(q)^T F n of its wall model (eq 6); returns F [N].
+    """The controller's model at (q, x3); returns the model's wall force F [N].
+
+    Writes p.h = C(q, x3) x3 + G(q), p.M = M(q) and the contact feed-forward
+    p.tau_c = J(q)^T F n of its wall model (eq 6).
     """
     plant = p.plant
     T = plant.T
@@ -578,16 +619,7 @@ def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
     _k_estimate(p, m, qprev, vh, zh)
     # u_inf = Ck xi, then xi <- Ad xi + Bd (q - q_d) (eq 35-36, exact ZOH)
     if p.has_attenuator:
-        xn = p.xi_next
-        _mv_into(p.Ck, xi, uinf)
-        _mv_into(p.Ad, xi, xn)
-        for r in range(2 * n):
-            acc = 0.0
-            for i in range(n):
-                acc += p.Bd[r, i] * (q[i] - p.attenuator_q_d[i])
-            xn[r] += acc
-        for r in range(2 * n):
-            xi[r] = xn[r]
+        _k_attenuator(p.Ck, p.Ad, p.Bd, p.attenuator_q_d, q, xi, p.xi_next, uinf)
     else:
         for i in range(n):
             uinf[i] = 0.0
@@ -623,7 +655,7 @@ def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
 
 
 def _k_ct(p: Any, state: Any, m: Any, u: Any) -> None:
-    """One sample of `ComputedTorqueController` into u (n,) [N m]:
+    """One sample of `ComputedTorqueController` into u (n,) [N m].
 
     u = M(q) (-Kp x2 - Kd x3) + C(q, x3) x3 + G(q) + sigma0 x3 + x4 - tau_c(q).
 
@@ -664,11 +696,7 @@ def _k_pd(p: Any, state: Any, m: Any, u: Any) -> None:
     qprev = state[0:n]
     vh = state[n : 2 * n]
     if p.output_mode:
-        for i in range(n):
-            diff = (q[i] - qprev[i]) / p.diff_ts
-            vh[i] = p.diff_pole * vh[i] + (1.0 - p.diff_pole) * diff
-            qprev[i] = q[i]
-            x3[i] = vh[i]
+        _k_filtered_difference(p.diff_pole, p.diff_ts, q, qprev, vh, x3)
     else:
         for i in range(n):
             x3[i] = m.v[i]
@@ -1025,6 +1053,7 @@ _KERNEL_NAMES = (
     "_k_rot_block", "_k_add_congruence", "_k_base_acceleration",
     "_k_rot", "_k_fk", "_k_tip",
     "_k_tip_jacobian", "_k_contact_u", "_k_bodies", "_k_aba", "_k_nle", "_k_crba", "_k_sign",
+    "_k_filtered_difference", "_k_dahl_estimate", "_k_attenuator",
     "_k_estimate", "_k_model_terms", "_k_smc", "_k_ct", "_k_pd", "_k_rhs", "_k_sample_info",
     "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_interval", "_k_samples",
 
@@ -1034,7 +1063,7 @@ _KERNELS: dict[str, Any] = {}
 _INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_force_act", "_k_motion_inv",
            "_k_rot_block", "_k_add_congruence",
            "_k_base_acceleration", "_k_rot", "_k_tip", "_k_rhs", "_k_gap", "_k_estimate",
-           "_k_model_terms")
+           "_k_model_terms", "_k_filtered_difference", "_k_dahl_estimate", "_k_attenuator")
 
 
 

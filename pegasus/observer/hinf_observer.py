@@ -177,6 +177,7 @@ class HinfObserver:
         self._ad, self._bd = zoh_discretize(synthesis.Ak, synthesis.Bk, self._ts)
         self._ad.setflags(write=False)
         self._bd.setflags(write=False)
+        self._ck = np.ascontiguousarray(synthesis.Ck, dtype=float)
         self._xi = np.zeros(2 * n)
 
     # -- properties ------------------------------------------------------------------
@@ -309,18 +310,27 @@ class HinfObserver:
 
     def _update_unchecked(self, q_meas: FloatArray) -> FloatArray:
         """`update` for a finite float array of shape (n,) the caller has validated."""
+        if self._g1 == "linear":
+            # the compiled `kernels._k_attenuator`, the function the compiled law calls
+            from pegasus.integration.kernels import _compiled
+
+            n = self._n
+            xi, u = self._xi.copy(), np.empty(n)
+            _compiled()["_k_attenuator"](self._ck, self._ad, self._bd, self._qd,
+                                         np.ascontiguousarray(q_meas), xi,
+                                         np.empty(2 * n), u)
+            self._xi = xi
+            return u
+        # the nonlinear g1 ablation (a Python variant: RK4 substeps of `derivative`)
         y = q_meas - self._qd
         u = self._syn.Ck @ self._xi
-        if self._g1 == "linear":
-            self._xi = self._ad @ self._xi + self._bd @ y
-        else:
-            h = self._ts / self._substeps
-            x = self._xi
-            for _ in range(self._substeps):
-                k1 = self.derivative(x, y)
-                k2 = self.derivative(x + 0.5 * h * k1, y)
-                k3 = self.derivative(x + 0.5 * h * k2, y)
-                k4 = self.derivative(x + h * k3, y)
-                x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-            self._xi = x
-        return u
+        h = self._ts / self._substeps
+        x = self._xi
+        for _ in range(self._substeps):
+            k1 = self.derivative(x, y)
+            k2 = self.derivative(x + 0.5 * h * k1, y)
+            k3 = self.derivative(x + 0.5 * h * k2, y)
+            k4 = self.derivative(x + h * k3, y)
+            x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        self._xi = x
+        return np.asarray(u)

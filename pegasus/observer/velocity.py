@@ -26,6 +26,8 @@ and z_inf), whatever the sample time.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -35,6 +37,13 @@ from pegasus.errors import ParameterError, ShapeError
 FloatArray = NDArray[np.float64]
 
 __all__ = ["DahlEstimator", "FilteredDifferentiator"]
+
+
+def _kernel(name: str) -> Any:
+    """The compiled estimator kernel ``name`` of `pegasus.integration.kernels`."""
+    from pegasus.integration.kernels import _compiled
+
+    return _compiled()[name]
 
 
 def _positive(name: str, value: float) -> float:
@@ -128,22 +137,23 @@ class FilteredDifferentiator:
         """
         qk = _vector("q", q, self._n)
         if self._q_prev is None:
-            self._q_prev = qk
+            self._q_prev = qk.copy()
             self._v = np.zeros(self._n)
             return self._v.copy()
-        diff = (qk - self._q_prev) / self._ts
-        self._v = self._a * self._v + (1.0 - self._a) * diff
-        self._q_prev = qk
-        return self._v.copy()
+        return self._update_unchecked(qk)
 
     def _update_unchecked(self, q: FloatArray) -> FloatArray:
-        """`update` for a finite float array of shape (n,) the caller has validated."""
+        """`update` for a finite float array of shape (n,) the caller has validated.
+
+        The compiled `pegasus.integration.kernels._k_filtered_difference`, the function the
+        compiled laws call; the state arrays are replaced, never written in place.
+        """
         if self._q_prev is None:
             return self.update(q)
-        diff = (q - self._q_prev) / self._ts
-        self._v = self._a * self._v + (1.0 - self._a) * diff
-        self._q_prev = q.copy()
-        return self._v.copy()
+        qprev, v, out = self._q_prev.copy(), self._v.copy(), np.empty(self._n)
+        _kernel("_k_filtered_difference")(self._a, self._ts, q, qprev, v, out)
+        self._q_prev, self._v = qprev, v
+        return out
 
 
 class DahlEstimator:
@@ -200,11 +210,10 @@ class DahlEstimator:
 
     def step(self, z: ArrayLike, v: ArrayLike) -> FloatArray:
         """Exact one-sample solution of eq (5), w2 = 0, v held [rad/s], shape (n,)."""
-        zz = _vector("z", z, self.n)
+        zz = _vector("z", z, self.n).copy()
         vv = _vector("v", v, self.n)
-        zinf = self._fc * np.sign(vv)
-        decay = np.exp(-self._s1 * np.abs(vv) * self._ts / self._fc)
-        return np.asarray(zinf + (zz - zinf) * decay)
+        _kernel("_k_dahl_estimate")(self._fc, self._s1, self._ts, vv, zz, np.empty(self.n))
+        return zz
 
     def update(self, v_hat: ArrayLike) -> FloatArray:
         """Return z_hat for this sample [N m], shape (n,), then advance it by Ts.
@@ -219,11 +228,11 @@ class DahlEstimator:
     def _update_unchecked(self, v_hat: FloatArray) -> FloatArray:
         """`update` for a finite float array of shape (n,) the caller has validated.
 
-        Same arithmetic as `step`; ``self._z`` is replaced, never written in place, so the
-        returned array is not aliased by the estimator.
+        The compiled `pegasus.integration.kernels._k_dahl_estimate` (as `step`), the
+        function the compiled laws call; ``self._z`` is replaced, never written in place, so
+        the returned array is not aliased by the estimator.
         """
-        z = self._z
-        zinf = self._fc * np.sign(v_hat)
-        decay = np.exp(-self._s1 * np.abs(v_hat) * self._ts / self._fc)
-        self._z = zinf + (z - zinf) * decay
-        return z
+        z, out = self._z.copy(), np.empty(self.n)
+        _kernel("_k_dahl_estimate")(self._fc, self._s1, self._ts, v_hat, z, out)
+        self._z = z
+        return out
