@@ -1,6 +1,6 @@
 """(b) The paper's scenario: wall time, real-time factor, RHS evaluations, events.
 
-Run: python benchmarks/bench_scenario.py [--method auto|compiled|fast|reference]
+Run: python benchmarks/bench_scenario.py [--method auto|compiled|reference]
      [--mode output|full] [--duration 10] [--repeat 5] [--rtol 1e-8 --atol 1e-10]
 """
 

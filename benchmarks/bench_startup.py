@@ -4,7 +4,8 @@ Run: python benchmarks/bench_startup.py [--cold]
 
 --cold also times the 10 s paper run in new processes (one each, not medians): right after an
 install (a copy of the package with no numba or chain caches: numba compiles everything),
-then with those caches (imports and cache loads included), then the pure-Python "fast" path.
+then with those caches (imports and cache loads included), then the Pinocchio-based oracle
+("reference", the Python path the tests compare against).
 """
 
 from __future__ import annotations
@@ -56,7 +57,8 @@ def _cold() -> None:
             return float(out.strip().splitlines()[-1])
 
         print(f"(g) 10 s paper run in a new process: first after install {once('auto'):.2f} s, "
-              f"with the caches {once('auto'):.2f} s, pure Python ('fast') {once('fast'):.2f} s")
+              f"with the caches {once('auto'):.2f} s, the oracle ('reference') "
+              f"{once('reference'):.2f} s")
 
 
 def main() -> None:

@@ -47,6 +47,14 @@ class ParameterError(PegasusError, ValueError):
     """A physical or numerical parameter is out of its valid range."""
 
 
+class CompiledPathUnsupported(ParameterError):
+    """The compiled simulator (the only production path) does not support this input.
+
+    The message names the input and the fix; ``IntegratorOptions(method="reference")`` runs
+    the Pinocchio-based oracle instead (a slow path, chosen explicitly, never silently).
+    """
+
+
 class ScenarioError(PegasusError, ValueError):
     """A scenario file has an unknown key, a wrong type or an invalid value."""
 

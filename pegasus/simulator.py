@@ -37,9 +37,7 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -47,34 +45,23 @@ from numpy.typing import ArrayLike, NDArray
 
 from pegasus._budget import check_run_memory
 from pegasus.control.base import Controller, Measurement, ZeroTorque
-from pegasus.control.compiled import Sample
 from pegasus.dynamics.contact import Wall
 from pegasus.dynamics.friction import DahlFriction
 from pegasus.dynamics.model import RobotModel, as_vector
-from pegasus.errors import InitialPenetration, ParameterError, ShapeError, SimulationDiverged
-from pegasus.integration import compile_clock
-from pegasus.integration.controller_params import _LawKernel
-from pegasus.integration.dopri import (
-    _dp_step,
-    _dp_step_fast,
-    _locate_event,
-    _velocity_reversal,
-    _velocity_reversal_fast,
+from pegasus.errors import (
+    CompiledPathUnsupported,
+    InitialPenetration,
+    ParameterError,
 )
+from pegasus.integration import compile_clock
 from pegasus.integration.kernel_params import _kernel_params
 from pegasus.integration.kernels import (
-    _ST_ALL_SAMPLES,
-    _ST_CROSS,
-    _ST_DONE,
-    _ST_PAUSE,
-    _ST_SLICE,
-    _ST_TORQUE,
-    _ST_UNDERFLOW,
-    _compiled,
     numba_available,
 )
-from pegasus.integration.plant import Signal, _FastPlant, _Plant
-from pegasus.integration.recorder import _Recorder
+from pegasus.integration.plant import Signal, _Plant
+from pegasus.integration.run_loop import _Run
+from pegasus.simulation_options import IntegratorOptions, _real
+from pegasus.simulation_result import ContactEvent, SimulationResult
 
 FloatArray = NDArray[np.float64]
 
@@ -92,108 +79,6 @@ logger.addHandler(logging.NullHandler())
 MAX_CONTROL_SAMPLES = 1e9  # a longer run is a typo, not an experiment
 
 
-@dataclass(frozen=True)
-class ContactEvent:
-    """A contact onset or release, located to 1e-12 s on the integrated trajectory.
-
-    Attributes:
-        kind: "onset" (the tip reaches the wall) or "release" (it leaves).
-        time: event time [s].
-        tip_velocity: tip velocity [m/s], world axes, shape (3,).
-        normal_velocity: n . v_tip [m/s] (< 0 approaching at onset, > 0 at release).
-        force: contact force magnitude at the event [N] (0 for a pure spring).
-        q: joint positions [rad], shape (n,).
-        max_gap_after: for a release, the largest gap [m] reached before the next onset
-            (or the end of the run); NaN for an onset.
-    """
-
-    kind: str
-    time: float
-    tip_velocity: FloatArray
-    normal_velocity: float
-    force: float
-    q: FloatArray
-    max_gap_after: float = float("nan")
-
-
-_METHODS = ("auto", "compiled", "fast", "reference")
-
-
-@dataclass(frozen=True)
-class IntegratorOptions:
-    """Tolerances of the Dormand-Prince integrator.
-
-    Attributes:
-        rtol: relative tolerance per step.
-        atol: absolute tolerance per step (same unit as each state component).
-        max_step: largest step [s]; None means the control period.
-        event_tol: event-time tolerance [s].
-        max_speed: a joint speed above this [rad/s or m/s] is a divergence.
-        max_rhs_evaluations: budget of right-hand-side calls (None: unlimited).
-        max_wall_time: budget of wall-clock seconds (None: unlimited).
-        method: "auto" (the default: "compiled" when numba is installed and the model and
-            disturbances are supported, else "fast"), "compiled" (numba kernels of the plant
-            and of the step loop), "fast" (pure Python, one fused right-hand side and stacked
-            stages) or "reference" (the straightforward implementation the others are tested
-            against). All four take the same steps, so they agree to rounding.
-        compiled_controller: with the "compiled" method, run a `SlidingModeController` (the
-            paper's law, its observers and estimators; not a subclass, not the printed eq-7
-            feed-forward, a linear-g1 `HinfObserver` or none) as a numba kernel too. It solves
-            the same equations in the same order (torques agree with the Python object to
-            ~1e-15 relative, tested) and writes its state back into the object at the end of
-            the run. False keeps the Python object in the loop.
-        generated_dynamics: with the "compiled" method, evaluate the robot's kinematics,
-            wall contact and articulated-body algorithm with code generated for its chain
-            (`pegasus.integration.codegen`: model constants folded, ~40x faster than the
-            generic kernels on the Pegasus arm; agrees with Pinocchio to ~1e-12, tested).
-            The first run of a robot compiles it (~1 s for the Pegasus arm), later runs and
-            processes load it from the cache directory. False uses the generic recursive
-            kernels.
-    """
-
-    rtol: float = 1e-8
-    atol: float = 1e-10
-    max_step: float | None = None
-    event_tol: float = 1e-12
-    max_speed: float = 1e3
-    max_rhs_evaluations: int | None = None
-    max_wall_time: float | None = None
-    method: str = "auto"
-    compiled_controller: bool = True
-    generated_dynamics: bool = True
-
-    def __post_init__(self) -> None:
-        if self.method not in _METHODS:
-            raise ParameterError(
-                f"integrator method must be one of {', '.join(_METHODS)}, got {self.method!r}"
-            )
-        for name in ("rtol", "atol", "event_tol", "max_speed"):
-            val = getattr(self, name)
-            if not (isinstance(val, int | float) and math.isfinite(val) and val > 0):
-                raise ParameterError(f"integrator {name} must be a finite number > 0, got {val!r}")
-        if self.max_step is not None and not (_real(self.max_step) and self.max_step > 0):
-            raise ParameterError(f"max_step must be > 0 s, got {self.max_step!r}")
-        m = self.max_rhs_evaluations
-        if m is not None and not (_real(m) and m >= 1 and m == m and m != math.inf):
-            raise ParameterError(
-                f"max_rhs_evaluations must be a number >= 1 (or None: unlimited), got {m!r}"
-            )
-        w = self.max_wall_time
-        if w is not None and not (_real(w) and math.isfinite(w) and w > 0):
-            raise ParameterError(
-                f"max_wall_time must be a finite number of seconds > 0 (or None), got {w!r}"
-            )
-        for name in ("compiled_controller", "generated_dynamics"):
-            if not isinstance(getattr(self, name), bool):
-                raise ParameterError(f"{name} must be True or False, got {getattr(self, name)!r}")
-
-
-def _real(x: object) -> bool:
-    """A real number (int or float, numpy ones too), not a bool."""
-    return isinstance(x, int | float | np.integer | np.floating) and not isinstance(
-        x, bool | np.bool_)
-
-
 def _check_limits(robot: RobotModel, q0: FloatArray) -> None:
     """q0 inside the URDF joint limits (1e-9 rad or m of slack), or a `ParameterError`."""
     qu = np.asarray(robot.to_urdf_coordinates(q0))
@@ -209,91 +94,6 @@ def _check_limits(robot: RobotModel, q0: FloatArray) -> None:
             f"q0 puts joint {robot.joint_names[i]!r} at {qu[i]:.6g} (URDF coordinates), outside "
             f"its limits [{lo[i]:.6g}, {hi[i]:.6g}]; start inside the limits"
         )
-
-
-@dataclass
-class SimulationResult:
-    """Time-major record of a run: one row per control sample and per contact event.
-
-    Attributes:
-        t: times [s], shape (N,).
-        q: joint positions [rad], shape (N, n).
-        v: joint velocities [rad/s], shape (N, n).
-        friction_state: Dahl state z [N m], shape (N, n).
-        tau: torque held at that time [N m], shape (N, n).
-        contact_force: wall force magnitude [N], shape (N,).
-        gap: signed tip-wall distance [m], shape (N,) (> 0 separated).
-        tip_position: tip position [m], world, shape (N, 3).
-        is_sample: True for rows at control samples, False for rows added at events, (N,).
-        events: contact onsets and releases in time order.
-        telemetry: controller signals per control sample, name -> array (K, ...), with the
-            sample times under "t".
-        info: run statistics (rhs evaluations, steps, rejected steps, wall time, ...).
-        status: "ok" or "diverged".
-    """
-
-    robot: RobotModel
-    wall: Wall | None
-    control_rate: float
-    t: FloatArray
-    q: FloatArray
-    v: FloatArray
-    friction_state: FloatArray
-    tau: FloatArray
-    contact_force: FloatArray
-    gap: FloatArray
-    tip_position: FloatArray
-    is_sample: NDArray[np.bool_]
-    events: list[ContactEvent]
-    telemetry: dict[str, FloatArray] = field(default_factory=dict)
-    info: dict[str, Any] = field(default_factory=dict)
-    status: str = "ok"
-    metadata: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def duration(self) -> float:
-        """Simulated time span [s]."""
-        return float(self.t[-1] - self.t[0]) if len(self.t) else 0.0
-
-    @property
-    def onsets(self) -> list[ContactEvent]:
-        """Contact onset events."""
-        return [e for e in self.events if e.kind == "onset"]
-
-    @property
-    def releases(self) -> list[ContactEvent]:
-        """Contact release events."""
-        return [e for e in self.events if e.kind == "release"]
-
-    @property
-    def metrics(self) -> dict[str, Any]:
-        """Summary figures (see `pegasus.metrics.basic_metrics`)."""
-        from pegasus.metrics import basic_metrics
-
-        return basic_metrics(self)
-
-    @property
-    def wall_time(self) -> float:
-        """Wall-clock time of the run [s]."""
-        return float(self.info.get("wall_time_s", float("nan")))
-
-    @property
-    def real_time_factor(self) -> float:
-        """Simulated seconds per wall-clock second."""
-        wt = self.wall_time
-        return self.duration / wt if wt > 0 else float("inf")
-
-    def save(self, path: Any) -> Any:
-        """Write this result to an .npz file, bit-exact (see `pegasus.results.save_result`)."""
-        from pegasus.results import save_result
-
-        return save_result(self, path)
-
-    def show(self, **kwargs: Any) -> Any:
-        """Play this result in a Meshcat viewer (see `pegasus.viz`)."""
-        from pegasus.viz import show_result
-
-        return show_result(self, **kwargs)
 
 
 def simulate(
@@ -375,22 +175,24 @@ def simulate(
     if wall is not None and not allow_initial_penetration:
         _refuse_initial_penetration(robot, wall, q0)
 
-    method = opts.method
-    plant_args = (robot, wall, friction, torque_disturbance, friction_disturbance)
-    plant = (_Plant if method == "reference" else _FastPlant)(*plant_args)
+    method = "reference" if opts.method == "reference" else "compiled"
+    plant = _Plant(robot, wall, friction, torque_disturbance, friction_disturbance)
     P: tuple[Any, ...] | None = None
-    use_numba = method in ("auto", "compiled") and (method == "compiled" or numba_available())
-    if method == "auto" and not use_numba:
-        _warn_no_numba()
     with compile_clock.measure() as clock:
-        if method in ("auto", "compiled"):
-            P = _kernel_params(plant, generated=opts.generated_dynamics) if use_numba else None
-            if P is None and method == "compiled":
-                raise ParameterError(
-                    "method='compiled' needs numba (pip install numba), a chain of revolute or "
-                    "prismatic joints and Sinusoid (or no) disturbances; use method='fast'"
+        if method == "compiled":
+            if not numba_available():
+                raise CompiledPathUnsupported(
+                    "numba cannot be imported, and the compiled simulator needs it: pip install "
+                    "numba (a pegasus dependency), or pass "
+                    "options=IntegratorOptions(method='reference') for the slow oracle"
                 )
-            method = "compiled" if P is not None else "fast"
+            P = _kernel_params(plant, generated=opts.generated_dynamics)
+            if P is None:
+                raise CompiledPathUnsupported(
+                    f"the compiled simulator does not support {_unsupported_input(plant)}; "
+                    "pass options=IntegratorOptions(method='reference') to run the "
+                    "Pinocchio-based oracle (about 50x slower)"
+                )
         y0 = np.concatenate([q0, v0, z0a])
         before = clock.seconds  # compile time of the setup; _Run.__init__ may compile too
         run = _Run(plant, ctrl, opts, method, P, y0, t0, float(duration), float(control_rate),
@@ -399,17 +201,23 @@ def simulate(
         return run.execute()
 
 
-_NO_NUMBA_WARNED: list[bool] = []
+def _unsupported_input(plant: _Plant) -> str:
+    """What the compiled kernels cannot take in ``plant`` (`_kernel_params` returned None)."""
+    from pegasus.integration.plant import _sinusoid_params
 
-
-def _warn_no_numba() -> None:
-    """Once per process: numba is a dependency, so its absence is a broken install."""
-    if not _NO_NUMBA_WARNED:
-        _NO_NUMBA_WARNED.append(True)
-        logger.warning(
-            "numba cannot be imported: simulating on the pure-Python path, about 100x slower "
-            "than the compiled one; pip install numba (a pegasus dependency) to fix it"
-        )
+    for name, w in (("torque_disturbance", plant.w1), ("friction_disturbance", plant.w2)):
+        if _sinusoid_params(w, plant.n) is None:
+            return (f"{name} of type {type(w).__name__} (it takes a pegasus.Sinusoid of the "
+                    "robot's size, or None)")
+    model = plant.model
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        if jm.nv != 1 or jm.nq not in (1, 2):
+            return f"joint {model.names[j]!r} of type {jm.shortname()} (one-axis joints only)"
+    if int(model.frames[plant.fid].parentJoint) == 0:
+        return "a tip frame fixed to the base (choose a tip on a moving link)"
+    names = ", ".join(model.joints[j].shortname() for j in range(1, model.njoints))
+    return f"this chain's joints ({names}): revolute, prismatic and continuous joints only"
 
 
 def _refuse_initial_penetration(robot: RobotModel, wall: Wall, q0: FloatArray) -> None:
@@ -424,521 +232,6 @@ def _refuse_initial_penetration(robot: RobotModel, wall: Wall, q0: FloatArray) -
             "(e.g. q0 farther from it), move the wall, or pass allow_initial_penetration=True",
             depth=-g,
         )
-
-
-class _Run:
-    """One simulation: its state, the loop over control samples and the intervals between.
-
-    `simulate` validates the inputs and builds it; `execute` runs it once. The state is
-    (t, y, f0 = dy/dt at t, h = the next step size, in_contact) plus the record, the events
-    and the counters. Three integrator paths share the step logic: "reference" and "fast"
-    step in Python (`_interval_python`), "compiled" in the numba kernels
-    (`_interval_compiled`), and with the paper's law compiled too, whole runs of samples
-    go through `_k_samples` (`_samples_compiled`), which returns only for what Python must do
-    (locate a contact event, check the wall clock, empty a full record block).
-    """
-
-    def __init__(
-        self,
-        plant: _Plant,
-        ctrl: Controller,
-        opts: IntegratorOptions,
-        method: str,
-        P: tuple[Any, ...] | None,
-        y0: FloatArray,
-        t0: float,
-        duration: float,
-        control_rate: float,
-        sensor_noise: Signal | None,
-    ) -> None:
-        n = plant.n
-        self.plant, self.ctrl, self.opts, self.P = plant, ctrl, opts, P
-        self.n, self.sensor_noise = n, sensor_noise
-        self.kern: dict[str, Any] | None = _compiled() if P is not None else None
-        self.control_rate = control_rate
-        self.Ts = 1.0 / control_rate
-        self.h_max = min(opts.max_step or self.Ts, self.Ts)
-        # a last partial period is kept: its end is the last sample (`_sample_time` snaps)
-        self.n_samples = int(math.ceil(duration * control_rate - 1e-9))
-        # the compiled loop returns every slice_steps steps so the wall-clock budget is checked
-        self.slice_steps = -1 if opts.max_wall_time is None else 200
-        self.t0, self.t_end = t0, t0 + duration
-        self.reversal_fn = _velocity_reversal if method == "reference" else _velocity_reversal_fast
-
-        self.y = y0
-        self.t = t0
-        self.h = min(self.h_max, 1e-4)
-        self.tau = np.zeros(n)
-        self.rec = _Recorder()
-        self.events: list[ContactEvent] = []
-        self.info: dict[str, Any] = {
-            "steps": 0,
-            "rejected_steps": 0,
-            "event_iterations": 0,
-            "velocity_reversals": 0,
-            "control_samples": 0,
-            "sample_time_s": self.Ts,
-            "method": method,
-        }
-        g = plant.gap(y0[:n])
-        self.in_contact = g < 0.0
-        if plant.wall is not None:
-            self.info["initial_contact"] = bool(self.in_contact)
-        if self.in_contact:
-            self.info["initial_penetration_m"] = -float(g)
-            logger.warning("initial posture penetrates the wall by %.3g m", -g)
-        self.clock: compile_clock.CompileTime | None = None
-        self.compile_before = 0.0  # compile time [s] spent before wall_start (setup)
-        self.max_gap_since_release = -math.inf
-        self.last_release: int | None = None
-        self.wall_start = time.perf_counter()
-
-        self.ck: _LawKernel | None = None  # the controller as a compiled law (the loop's door)
-        self.noise = np.zeros((1, n))  # w0 at every sample, and the record blocks (_k_samples)
-        self.out: tuple[FloatArray, ...] | None = None
-        n_state = 3 * n
-        self.ctr = np.zeros(4, dtype=np.int64)  # compiled: steps, rejected, reversals, rhs
-        self.K = np.zeros((7, n_state))
-        self.sinfo = np.zeros(5)  # compiled: [gap, force, tip] at the current state
-        self.ws = (np.zeros(n_state), np.zeros(n_state), self.K)
-        self.f0 = np.zeros(n_state)
-        self.step_fn: Callable[..., tuple[FloatArray, float, FloatArray]] = _dp_step
-        if self.kern is not None:
-            self.kern["_k_sample_info"](P, self.y.copy(), self.sinfo)
-            self.ynew_ev, self.fnew_ev = np.zeros(n_state), np.zeros(n_state)
-            self.step_fn = self._step_compiled
-        elif method == "fast":
-            self.step_fn = self._step_fast
-
-    # ---- the run
-
-    def execute(self) -> SimulationResult:
-        """Every control sample and the interval after it; the result (or the error)."""
-        k = -1
-        while k < self.n_samples:
-            k += 1
-            if k >= 1 and self.ck is not None:
-                k = self._samples_compiled(k)
-                continue
-            t_next = self._control_sample(k)
-            if t_next is None:
-                break
-            if self.kern is not None:
-                self._interval_compiled(t_next)
-            else:
-                self._interval_python(t_next)
-        self._close_release()
-        if self.ck is not None:
-            self.ck.store()
-        self._finish_info()
-        return self._result("ok")
-
-    def _control_sample(self, k: int) -> float | None:
-        """Sample k: measure, compute and hold the torque, record the row.
-
-        Returns the end of the interval that follows, or None after the last sample.
-        """
-        n, plant, ctrl, opts = self.n, self.plant, self.ctrl, self.opts
-        t = self.t = _sample_time(k, self.t0, self.Ts, self.n_samples, self.t_end)
-        y = self.y
-        q, v, z = y[:n], y[n : 2 * n], y[2 * n :]
-        q_meas = q + self.sensor_noise(t) if self.sensor_noise is not None else q.copy()
-        if self.kern is None:
-            _, F_now, _ = plant.contact(q, v)
-        else:
-            F_now = float(self.sinfo[1])
-        if k == 0:
-            ctrl.reset(Measurement(t, q_meas, v.copy(), z.copy(), F_now, self.Ts))
-            if self.kern is not None and opts.compiled_controller:
-                self.ck = _LawKernel.of(ctrl)
-            self.info["controller"] = "compiled" if self.ck is not None else "python"
-            if self.ck is not None:
-                self.noise, self.out = _compiled_loop_arrays(
-                    self.sensor_noise, self.t0, self.Ts, self.n_samples, self.t_end, n,
-                    self.ck.tele.shape[0],
-                )
-        if self.ck is not None:
-            self.ck.step(Sample(t, q_meas, v.copy(), z.copy(), F_now, self.Ts))
-            tau_new = self.ck.u
-        else:
-            raw = ctrl.torque(Measurement(t, q_meas, v.copy(), z.copy(), F_now, self.Ts))
-            tau_new = np.asarray(raw, dtype=float)
-            if tau_new.shape != (n,):
-                raise ShapeError(
-                    f"controller returned torque of shape {tau_new.shape}; expected ({n},)"
-                )
-        if not math.isfinite(float(tau_new.sum())) and not np.all(np.isfinite(tau_new)):
-            raise self._bad_torque(tau_new)
-        self.tau = tau_new.copy()
-        plant.tau = self.tau
-        self.info["control_samples"] += 1
-        self.rec.add(plant, t, y, self.tau,
-                     sample_info=self.sinfo if self.kern is not None else None)
-        if self.ck is not None:
-            self.ck.record_telemetry(self.rec, np.array([t]), self.ck.tele[None, :])
-        else:
-            self.rec.add_telemetry(t, ctrl.telemetry())
-        t_next = min(self.t0 + (k + 1) * self.Ts, self.t_end)
-        return None if t_next <= t + 1e-15 else t_next
-
-    # ---- the Python step loop ("reference", "fast")
-
-    def _interval_python(self, t_next: float) -> None:
-        """Integrate over [t, t_next] with the torque held (Dormand-Prince steps in Python)."""
-        n, plant, opts, info = self.n, self.plant, self.opts, self.info
-        self.f0 = plant.rhs(self.t, self.y)
-        retrying_kink = False
-        h_resume = self.h
-        while self.t < t_next - 1e-15:
-            t, y, f0 = self.t, self.y, self.f0
-            h = min(self.h, self.h_max, t_next - t)
-            if t_next - t - h < 1e-14:
-                h = t_next - t
-            self.h = h
-            y_new, err, f_new = self.step_fn(plant.rhs, t, y, f0, h, opts.rtol, opts.atol)
-            info["steps"] += 1
-            if not np.isfinite(err):
-                err = 1e10
-            if err > 1.0:
-                info["rejected_steps"] += 1
-                h_kink = (self.reversal_fn(y, y_new, f0, f_new, h, n)
-                          if plant.friction else None)
-                if h_kink is not None and not retrying_kink:
-                    # the Dahl |v| kink: end the step just past the reversal (see module doc)
-                    h_resume = h - h_kink
-                    self.h = h_kink
-                    retrying_kink = True
-                    info["velocity_reversals"] += 1
-                    continue
-                retrying_kink = False
-                self.h = h * max(0.2, 0.9 * err**-0.2)
-                if self.h < 1e-14:
-                    raise self._diverged(
-                        f"step size underflow at t = {t:.6g} s (h = {self.h:.3g} s): the system "
-                        "is too stiff; reduce the wall stiffness or the gains"
-                    )
-                self._check_state(t, y)
-                continue
-            self._check_state(t + h, y_new)
-            crossed = False
-            if plant.wall is not None:
-                g_new = plant.gap(y_new[:n])
-                crossed = (g_new < 0.0) if not self.in_contact else (g_new > 0.0)
-                if not crossed and not self.in_contact:
-                    self.max_gap_since_release = max(self.max_gap_since_release, g_new)
-            if crossed:
-                self._on_crossing(h, g_new)
-                self.h = max(min(self.h, t_next - self.t), 1e-9)
-                continue
-            self.t = t + h
-            self.y = y_new
-            self.f0 = f_new
-            if retrying_kink:
-                # past the kink the solution is smooth again: resume the step that hit it
-                self.h = max(h_resume, h)
-            else:
-                self.h = h * min(5.0, max(0.2, 0.9 * max(err, 1e-10) ** -0.2))
-            retrying_kink = False
-        # drop the float residue so the next sample lands on the grid
-        self.t = t_next
-
-    def _step_fast(
-        self,
-        f: Callable[[float, FloatArray], FloatArray],
-        t_s: float,
-        y_s: FloatArray,
-        f_s: FloatArray,
-        h_s: float,
-        rtol: float,
-        atol: float,
-    ) -> tuple[FloatArray, float, FloatArray]:
-        return _dp_step_fast(f, t_s, y_s, f_s, h_s, rtol, atol, self.K)
-
-    # ---- the compiled path
-
-    def _step_compiled(
-        self,
-        f: Callable[[float, FloatArray], FloatArray],
-        t_s: float,
-        y_s: FloatArray,
-        f_s: FloatArray,
-        h_s: float,
-        rtol: float,
-        atol: float,
-    ) -> tuple[FloatArray, float, FloatArray]:
-        """One kernel Dormand-Prince step (event location on the compiled path)."""
-        assert self.kern is not None
-        self.ctr[3] += 6
-        err_s = self.kern["_k_dp"](self.P, t_s, y_s, f_s, h_s, self.tau, rtol, atol,
-                                   self.ynew_ev, self.fnew_ev, self.K)
-        return self.ynew_ev.copy(), err_s, self.fnew_ev.copy()
-
-    def _interval_compiled(self, t_next: float) -> None:
-        """The right-hand side at the sample, then the interval in the kernels.
-
-        One kernel call (`_k_interval`) when nothing happens in the interval.
-        """
-        kern, opts = self.kern, self.opts
-        assert kern is not None
-        if opts.max_wall_time is not None:
-            self._check_state(self.t, self.y)
-        status, self.t, self.h, g_end, h_c, mg, t_bad = kern["_k_interval"](
-            self.P, self.t, self.y, self.f0, self.h, self.h_max, t_next, self.tau,
-            opts.rtol, opts.atol, opts.max_speed, self.in_contact, self.max_gap_since_release,
-            self.ctr, self._max_evals_left(), self.ws, self.slice_steps, self.sinfo,
-        )
-        if not self.in_contact:
-            self.max_gap_since_release = mg
-        if status == _ST_DONE:  # the sample information is already at t_next
-            self.t = t_next
-            return
-        self._finish_interval_compiled(t_next, (status, g_end, h_c, t_bad))
-
-    def _max_evals_left(self) -> int:
-        if self.opts.max_rhs_evaluations is None:
-            return -1
-        return self.opts.max_rhs_evaluations - self.plant.evaluations
-
-    def _finish_interval_compiled(self, t_next: float, pending: tuple[Any, ...] | None) -> None:
-        """Integrate (compiled) to t_next, locating crossings; leaves t = t_next, sinfo updated.
-
-        ``pending``: a status the kernel already returned for this interval, handled first.
-        """
-        kern, P, opts = self.kern, self.P, self.opts
-        assert kern is not None and P is not None
-        while True:
-            if pending is None:
-                status, self.t, self.h, g_end, h_c, mg, t_bad = kern["_k_advance"](
-                    P, self.t, self.y, self.f0, self.h, self.h_max, t_next, self.tau,
-                    opts.rtol, opts.atol, opts.max_speed, self.in_contact,
-                    self.max_gap_since_release, self.ctr, self._max_evals_left(), self.ws,
-                    self.slice_steps,
-                )
-                if not self.in_contact:
-                    self.max_gap_since_release = mg
-            else:
-                status, g_end, h_c, t_bad = pending
-                pending = None
-            if status == _ST_DONE:
-                break
-            if status == _ST_SLICE:
-                self._check_state(self.t, self.y)  # raises when the wall-clock budget is spent
-                continue
-            if status == _ST_CROSS:
-                self._on_crossing(h_c, g_end)
-                self.h = max(min(self.h, t_next - self.t), 1e-9)
-                continue
-            if status == _ST_UNDERFLOW:
-                raise self._diverged(
-                    f"step size underflow at t = {self.t:.6g} s (h = {self.h:.3g} s): the "
-                    "system is too stiff; reduce the wall stiffness or the gains"
-                )
-            self._check_state(t_bad, self.ws[0] if t_bad != self.t else self.y)
-            raise self._diverged(f"integration failed at t = {t_bad:.6g} s")  # pragma: no cover
-        self.t = t_next
-        kern["_k_sample_info"](P, self.y, self.sinfo)
-
-    def _samples_compiled(self, k0: int) -> int:
-        """Samples k0, k0 + 1, ... in compiled calls (`_k_samples`).
-
-        Returns the last sample handled, its interval finished (n_samples at the end).
-        """
-        kern, ck, out, opts = self.kern, self.ck, self.out, self.opts
-        assert kern is not None and ck is not None and out is not None
-        k_at = k0
-        while True:
-            status, k_at, self.t, self.h, g_end, h_c, mg, t_bad, rows = ck.loop(
-                ck.params, ck.state, ck.tele, self.P, self.y, self.f0, self.sinfo, ck.u,
-                ck.qm, self.t0, self.Ts, k_at, self.n_samples, self.t_end, self.h, self.h_max,
-                opts.rtol, opts.atol, opts.max_speed, self.in_contact,
-                self.max_gap_since_release, self.ctr, self._max_evals_left(), self.ws,
-                self.slice_steps, self.noise, self.sensor_noise is not None, *out,
-            )
-            if not self.in_contact:
-                self.max_gap_since_release = mg
-            self.rec.add_rows(*(a[:rows] for a in out[:4]))
-            ck.record_telemetry(self.rec, out[0][:rows], out[4][:rows])
-            self.info["control_samples"] += rows
-            self.tau = ck.u.copy()
-            self.plant.tau = self.tau
-            if status == _ST_ALL_SAMPLES:
-                return self.n_samples
-            if status == _ST_TORQUE:
-                raise self._bad_torque(ck.u)
-            if status == _ST_PAUSE:
-                self._check_state(self.t, self.y)
-                continue
-            # the kernel stopped inside sample k_at's interval: finish it here
-            t_next = min(self.t0 + (k_at + 1) * self.Ts, self.t_end)
-            self._finish_interval_compiled(t_next, (status, g_end, h_c, t_bad))
-            return k_at
-
-    # ---- contact events
-
-    def _on_crossing(self, h_c: float, g_end: float) -> None:
-        """Locate the event inside the step [t, t + h_c] and record it."""
-        n, plant, opts = self.n, self.plant, self.opts
-        tau_ev, y_ev, f_ev, iters = _locate_event(
-            plant,
-            self.t,
-            self.y,
-            self.f0,
-            h_c,
-            g_prev=plant.gap(self.y[:n]),
-            g_end=g_end,
-            rtol=opts.rtol,
-            atol=opts.atol,
-            tol=opts.event_tol,
-            step=self.step_fn,
-        )
-        self.info["event_iterations"] += iters
-        self.t = self.t + tau_ev
-        self.y = y_ev
-        self.f0 = f_ev
-        self.in_contact = not self.in_contact
-        kind = "onset" if self.in_contact else "release"
-        qe, ve = self.y[:n], self.y[n : 2 * n]
-        vt = plant.jacobian(qe) @ ve
-        _, Fe, _ = plant.contact(qe, ve)
-        if kind == "onset":
-            self._close_release()
-            self.last_release = None
-        self.events.append(ContactEvent(kind, self.t, vt, float(plant.wn @ vt), Fe, qe.copy()))
-        if kind == "release":
-            self.last_release = len(self.events) - 1
-            self.max_gap_since_release = 0.0
-        self.rec.add(plant, self.t, self.y, self.tau, sample=False)
-
-    def _close_release(self) -> None:
-        """Give the last release its largest gap before the next onset (or the end)."""
-        if self.last_release is not None:
-            e = self.events[self.last_release]
-            self.events[self.last_release] = _replace_gap(e, self.max_gap_since_release)
-
-    # ---- checks, failures and the result
-
-    def _check_state(self, t_now: float, y_now: FloatArray) -> None:
-        n, opts = self.n, self.opts
-        if not np.all(np.isfinite(y_now)):
-            raise self._diverged(
-                f"state became non-finite at t = {t_now:.6g} s; reduce the gains or the wall "
-                "stiffness, or raise the control rate"
-            )
-        speed = float(np.max(np.abs(y_now[n : 2 * n])))
-        if speed > opts.max_speed:
-            raise self._diverged(
-                f"joint speed {speed:.3g} exceeds max_speed = {opts.max_speed:g} at t = "
-                f"{t_now:.6g} s: the closed loop is unstable; reduce the gains or the wall "
-                "stiffness, or raise the control rate"
-            )
-        evals = self.plant.evaluations + int(self.ctr[3])
-        if opts.max_rhs_evaluations is not None and evals > opts.max_rhs_evaluations:
-            raise self._diverged(
-                f"right-hand-side budget of {opts.max_rhs_evaluations} evaluations exhausted at "
-                f"t = {t_now:.6g} s; the problem is too stiff for the tolerances: reduce the "
-                "wall stiffness or raise max_rhs_evaluations"
-            )
-        if (opts.max_wall_time is not None
-                and self._elapsed() > opts.max_wall_time):
-            raise self._diverged(
-                f"wall-clock budget of {opts.max_wall_time:g} s exhausted at t = {t_now:.6g} s; "
-                "raise max_wall_time or simplify the problem"
-            )
-
-    def _bad_torque(self, tau_bad: FloatArray) -> SimulationDiverged:
-        return self._diverged(
-            f"controller returned a non-finite torque {tau_bad.tolist()} at t = {self.t:.6g} s; "
-            "check its gains and inputs"
-        )
-
-    def _diverged(self, msg: str) -> SimulationDiverged:
-        """The error to raise, carrying the trajectory so far."""
-        if self.ck is not None:
-            self.ck.store()
-        self._finish_info()
-        self.info["diverged_at_s"] = self.t
-        self._close_release()
-        return SimulationDiverged(msg, self._result("diverged"))
-
-    def _elapsed(self) -> float:
-        """Wall-clock seconds of the run so far, numba's compile time left out."""
-        compiling = 0.0 if self.clock is None else self.clock.seconds - self.compile_before
-        return max(time.perf_counter() - self.wall_start - compiling, 0.0)
-
-    def _finish_info(self) -> None:
-        """Final run statistics (the compiled path counts its steps in ctr)."""
-        info, ctr = self.info, self.ctr
-        if self.kern is not None:
-            info["steps"] = int(ctr[0])
-            info["rejected_steps"] = int(ctr[1])
-            info["velocity_reversals"] = int(ctr[2])
-        info["compile_time_s"] = 0.0 if self.clock is None else self.clock.seconds
-        info["wall_time_s"] = self._elapsed()
-        info["rhs_evaluations"] = self.plant.evaluations + int(ctr[3])
-
-    def _result(self, status: str) -> SimulationResult:
-        return _result(self.rec, self.plant, self.plant.wall, self.control_rate,
-                       self.events, self.info, status)
-
-
-def _sample_time(k: int, t0: float, Ts: float, n_samples: int, t_end: float) -> float:
-    """Time of control sample k [s]; the last one snaps to t_end (as `_k_samples` does)."""
-    t_k = t0 + k * Ts
-    if k == n_samples and t_end - t_k < 1e-12:
-        t_k = t_end
-    return t_k
-
-
-_BLOCK_ROWS = 4096  # control samples per `_k_samples` call at most (its output arrays)
-
-
-def _compiled_loop_arrays(
-    sensor_noise: Signal | None, t0: float, Ts: float, n_samples: int, t_end: float, n: int,
-    n_tele: int,
-) -> tuple[FloatArray, tuple[FloatArray, ...]]:
-    """w0 at every sample time (as the Python loop evaluates it) and the record blocks."""
-    if sensor_noise is None:
-        noise = np.zeros((1, n))
-    else:
-        noise = np.zeros((n_samples + 1, n))
-        for k in range(n_samples + 1):
-            t_k = _sample_time(k, t0, Ts, n_samples, t_end)
-            noise[k] = as_vector("sensor_noise(t)", sensor_noise(t_k), n)
-    rows = min(n_samples + 1, _BLOCK_ROWS)
-    out = (
-        np.zeros(rows),
-        np.zeros((rows, 3 * n)),
-        np.zeros((rows, n)),
-        np.zeros((rows, 5)),
-        np.zeros((rows, n_tele)),
-    )
-    return noise, out
-
-
-def _replace_gap(e: ContactEvent, gap: float) -> ContactEvent:
-    return ContactEvent(
-        e.kind, e.time, e.tip_velocity, e.normal_velocity, e.force, e.q, max(gap, 0.0)
-    )
-
-
-def _result(
-    rec: _Recorder,
-    plant: _Plant,
-    wall: Wall | None,
-    rate: float,
-    events: list[ContactEvent],
-    info: dict[str, Any],
-    status: str,
-) -> SimulationResult:
-    return SimulationResult(
-        robot=plant.robot,
-        wall=wall,
-        control_rate=rate,
-        events=events,
-        info=info,
-        status=status,
-        **rec.columns(plant.n),
-    )
 
 
 class _CallableController(Controller):

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import io
-import logging
 
 import numba
 import numpy as np
+import pytest
 
 import pegasus
 from pegasus.integration import compile_clock
@@ -49,9 +49,10 @@ def test_simulate_reports_compile_time_apart_from_wall_time():
     assert res.info["wall_time_s"] + res.info["compile_time_s"] <= elapsed + 1e-6
 
 
-def test_without_numba_the_pure_python_path_runs_and_agrees(monkeypatch, caplog):
-    """numba missing (a broken install): 'auto' falls back to "fast" with a warning, and the
-    run equals the compiled one to 1e-9 rad (the paths' tested agreement)."""
+def test_without_numba_a_typed_error_and_the_oracle_agrees(monkeypatch):
+    """numba missing (a broken install): 'auto' is a typed error naming numba and the fix
+    (no silent slow path); the oracle asked for explicitly equals the compiled run to
+    1e-9 rad (the paths' tested agreement)."""
     import pegasus.simulator as sim
 
     robot = pegasus.load_pegasus()
@@ -60,10 +61,9 @@ def test_without_numba_the_pure_python_path_runs_and_agrees(monkeypatch, caplog)
     compiled = pegasus.simulate(robot, **kw)
     assert compiled.info["method"] == "compiled"
     monkeypatch.setattr(sim, "numba_available", lambda: False)
-    monkeypatch.setattr(sim, "_NO_NUMBA_WARNED", [])
-    with caplog.at_level(logging.WARNING, logger="pegasus.simulator"):
-        fallback = pegasus.simulate(robot, **kw, options=IntegratorOptions())
-    assert fallback.info["method"] == "fast"
-    assert "numba cannot be imported" in caplog.text
-    assert [e.kind for e in fallback.events] == [e.kind for e in compiled.events]
-    np.testing.assert_allclose(fallback.q, compiled.q, atol=1e-9)
+    with pytest.raises(pegasus.errors.CompiledPathUnsupported, match="pip install numba"):
+        pegasus.simulate(robot, **kw, options=IntegratorOptions())
+    oracle = pegasus.simulate(robot, **kw, options=IntegratorOptions(method="reference"))
+    assert oracle.info["method"] == "reference"
+    assert [e.kind for e in oracle.events] == [e.kind for e in compiled.events]
+    np.testing.assert_allclose(oracle.q, compiled.q, atol=1e-9)

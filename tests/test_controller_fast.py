@@ -26,13 +26,12 @@ from pegasus.control.reference import pegasus_desired_configuration
 from pegasus.control.sliding_mode import SlidingModeController, SlidingModeGains
 from pegasus.dynamics.contact import contact_torque
 from pegasus.errors import ShapeError
-from pegasus.integration.kernels import numba_available
 from pegasus.observer.hinf_observer import HinfObserver
 from pegasus.observer.velocity import DahlEstimator, FilteredDifferentiator
 
 TOL = 1e-12
 CLOSED_LOOP_TOL = 1e-9
-METHOD = "compiled" if numba_available() else "fast"
+METHOD = "compiled"
 WALL = Wall.paper(0.45, 1000.0)
 FRICTION = DahlFriction((0.05, 0.05, 0.02), (10.0, 10.0, 5.0), (0.1, 0.1, 0.05))
 GAINS = SlidingModeGains.table2()

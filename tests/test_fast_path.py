@@ -1,7 +1,7 @@
-"""The fast paths ("fast": fused Python RHS; "compiled": numba kernels) against the
-straightforward "reference" integrator on the same scenarios.
+"""The compiled path (numba kernels) against the straightforward "reference" integrator
+(the Pinocchio-based oracle) on the same scenarios.
 
-Tolerances: the three methods take the same Dormand-Prince steps and differ only in
+Tolerances: the two methods take the same Dormand-Prince steps and differ only in
 floating-point summation order and in the reversal root finder (bisection vs np.roots, both
 to ~1e-15 of the step), so trajectories agree to ~1e-9 over 0.3 s of the closed loop
 (rtol 1e-8; rounding differences are amplified by the chattering sliding mode) and event
@@ -24,7 +24,7 @@ from pegasus.integration.plant import _Plant
 from pegasus.observer.hinf_observer import HinfObserver
 
 HAS_NUMBA = K.numba_available()
-METHODS = ["fast"] + (["compiled"] if HAS_NUMBA else [])
+METHODS = ["compiled"] if HAS_NUMBA else []
 STATE_ATOL = 1e-9
 EVENT_ATOL = 1e-9
 
@@ -107,12 +107,18 @@ def test_compiled_rhs_matches_pinocchio(pegasus_robot, rng):
         assert info[0] == pytest.approx(g, abs=1e-14) and info[1] == pytest.approx(F, abs=1e-10)
 
 
-def test_unsupported_inputs_fall_back_to_fast(pegasus_robot):
-    """A non-Sinusoid disturbance cannot be compiled: auto picks "fast", "compiled" refuses."""
+def test_unsupported_inputs_are_a_typed_error_not_a_slow_path(pegasus_robot):
+    """A non-Sinusoid disturbance cannot be compiled: auto and "compiled" refuse, naming the
+    input and the fix; the oracle runs it when asked; "fast" (removed) says so."""
     kw = dict(q0=[0.0, 1.2, 1.2], duration=0.01, torque_disturbance=lambda t: np.zeros(3))
-    assert simulate(pegasus_robot, **kw).info["method"] == "fast"
-    with pytest.raises(pegasus.errors.ParameterError, match="compiled"):
-        simulate(pegasus_robot, **kw, options=IntegratorOptions(method="compiled"))
+    for opts in (IntegratorOptions(), IntegratorOptions(method="compiled")):
+        with pytest.raises(pegasus.errors.CompiledPathUnsupported,
+                           match="torque_disturbance of type function.*method='reference'"):
+            simulate(pegasus_robot, **kw, options=opts)
+    ref = simulate(pegasus_robot, **kw, options=IntegratorOptions(method="reference"))
+    assert ref.info["method"] == "reference"
+    with pytest.raises(pegasus.errors.ParameterError, match="'fast'.*removed"):
+        IntegratorOptions(method="fast")
     with pytest.raises(pegasus.errors.ParameterError, match="method"):
         IntegratorOptions(method="rk4")
 

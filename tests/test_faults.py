@@ -99,7 +99,7 @@ def test_control_rate_below_contact_frequency_diverges_clearly():
     _check_diverged(out, "control rate")
 
 
-@pytest.mark.parametrize("method", ["compiled", "fast"])
+@pytest.mark.parametrize("method", ["compiled", "reference"])
 def test_huge_gains_diverge_clearly(method):
     """lambda = 1e6: diverges within milliseconds, says 'reduce the gains'."""
     if method == "compiled" and not pegasus.simulator.numba_available():
@@ -164,9 +164,9 @@ def _long_period_run(method: str, budget: float) -> float:
     return time.perf_counter() - t0
 
 
-def test_wall_time_budget_fast_path():
-    """The fast path stops at max_wall_time even inside one long control period."""
-    assert _long_period_run("fast", 0.2) < 0.2 + 2.0
+def test_wall_time_budget_reference_path():
+    """The Python (reference) path stops at max_wall_time even inside one long period."""
+    assert _long_period_run("reference", 0.2) < 0.2 + 2.0
 
 
 def test_wall_time_budget_compiled_path():

@@ -764,7 +764,7 @@ def test_nan_times_are_refused(saved, tmp_path):
 
 
 # ----------------------------------------------------------------------------- 13: end time
-@pytest.mark.parametrize("method", ["compiled", "fast"])
+@pytest.mark.parametrize("method", ["compiled", "reference"])
 def test_partial_last_period_is_recorded_to_the_requested_end(method):
     """13: 0.2999 s at 1 kHz ends at 0.2999 s (it used to stop at 0.299 s); up to 0.299 s
     it is the 0.3 s run bit for bit (same samples, same steps)."""

@@ -191,13 +191,13 @@ def test_continuous_joints_in_the_compiled_path(kinova):
     q_d = desired_configuration(kinova, wall, 20.0, q_init=q0)
     gains, _ = default_gains(kinova, q_d, disturbance_bound=0.1)
     runs = {}
-    for method in ("compiled", "fast"):
+    for method in ("compiled", "reference"):
         ctrl = SlidingModeController(kinova, q_d, gains, wall=wall, mode="full")
         runs[method] = pegasus.simulate(kinova, q0=q0, duration=1.5, wall=wall, controller=ctrl,
                                         options=IntegratorOptions(method=method))
     assert runs["compiled"].info["method"] == "compiled"
-    assert runs["compiled"].q.shape == runs["fast"].q.shape
-    np.testing.assert_allclose(runs["compiled"].q, runs["fast"].q, atol=1e-9)
+    assert runs["compiled"].q.shape == runs["reference"].q.shape
+    np.testing.assert_allclose(runs["compiled"].q, runs["reference"].q, atol=1e-9)
     m = runs["compiled"].metrics
     assert m["contacts"] == 1 and m["rebounds"] == 0
 

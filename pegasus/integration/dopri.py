@@ -16,13 +16,12 @@ reversal is cut just past the reversal (`_velocity_reversal`), so the |v| kink f
 end instead of shrinking the steps around it.
 
 ``_dp_step`` and ``_velocity_reversal`` are the straightforward reference ("reference"
-method); ``_dp_step_fast`` (stacked stages) and ``_velocity_reversal_fast`` (the scalar root
-finder of the compiled kernels, run as Python) take the same steps ("fast" method).
+method, the oracle of the compiled kernels); ``_velocity_reversal_fast`` is the scalar root
+finder of the compiled kernels run as Python (it takes the same steps).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
@@ -30,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pegasus.integration import kernels
-from pegasus.integration.tableau import _A, _B, _C, _DP_A, _E
+from pegasus.integration.tableau import _A, _B, _C, _E
 
 if TYPE_CHECKING:
     from pegasus.integration.plant import _Plant
@@ -123,25 +122,6 @@ def _locate_event(
         yb, _, fb = dp(plant.rhs, t, y, f0, b, rtol, atol)
     assert fb is not None
     return b, yb, fb, iters
-
-
-def _dp_step_fast(
-    f: Callable[[float, FloatArray], FloatArray],
-    t: float,
-    y: FloatArray,
-    f0: FloatArray,
-    h: float,
-    rtol: float,
-    atol: float,
-    K: FloatArray,
-) -> tuple[FloatArray, float, FloatArray]:
-    """`_dp_step` with the stages stacked in the preallocated (7, N) array K."""
-    K[0] = f0
-    for i in range(1, 7):
-        K[i] = f(t + _C[i] * h, y + h * (_DP_A[i, :i] @ K[:i]))
-    y_new = y + h * (_B[:6] @ K[:6])
-    r = (h * (_E @ K)) / (atol + rtol * np.maximum(np.abs(y), np.abs(y_new)))
-    return y_new, math.sqrt(float(r @ r) / r.shape[0]), K[6].copy()
 
 
 def _velocity_reversal(

@@ -11,16 +11,15 @@ with tau_c = J(q)^T F n the wall's torque, F = k max(0, -g) - c dg/dt clamped at
 `pegasus.dynamics.contact`). M a = ... is solved by Pinocchio's articulated-body algorithm in
 URDF coordinates (q_urdf = T q, tau_urdf = T^-T tau, `pegasus.dynamics.coordinates`).
 
-`_Plant` is the straightforward implementation (the "reference" method); `_FastPlant` fuses
-the same equations into one call with fewer temporaries (the "fast" method, and the source of
-the compiled kernels' parameters, `pegasus.integration.kernel_params`).
+`_Plant` is the straightforward implementation: the test oracle of the compiled kernels (the
+"reference" method of `pegasus.simulator.IntegratorOptions`), and the source of the compiled
+kernels' parameters (`pegasus.integration.kernel_params`).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -139,67 +138,6 @@ class _Plant:
         out[n : 2 * n] = a
         out[2 * n :] = dz
         return out
-
-
-class _FastPlant(_Plant):
-    """`_Plant` with one fused right-hand side.
-
-    Fewer Python-level calls, no Jacobian product in model coordinates (the wall torque is
-    added in URDF coordinates), closed-form sinusoidal disturbances.
-    """
-
-    def __init__(self, *args: Any) -> None:
-        super().__init__(*args)
-        n = self.n
-        self._w1p = _sinusoid_params(self.w1, n) if self.w1 is not None else None
-        self._w2p = _sinusoid_params(self.w2, n) if self.w2 is not None else None
-        if self.wall is not None:
-            self._wn_wp = float(self.wn @ self.wp)
-
-    def rhs(self, t: float, y: FloatArray) -> FloatArray:
-        n = self.n
-        self.evaluations += 1
-        q = y[:n]
-        v = y[n : 2 * n]
-        tau = self.tau
-        if self._w1p is not None:
-            p = self._w1p
-            tau = tau + (p[0] * np.sin(p[1] * t + p[2]) + p[3])
-        elif self.w1 is not None:
-            tau = tau + self.w1(t)
-        if self.friction is not None:
-            z = y[2 * n :]
-            tau = tau - (self.s0 * v + z)
-            dz = self.s1 * v - self.s1_fc * np.abs(v) * z
-            if self._w2p is not None:
-                p = self._w2p
-                dz = dz + (p[0] * np.sin(p[1] * t + p[2]) + p[3])
-            elif self.w2 is not None:
-                dz = dz + self.w2(t)
-        else:
-            dz = np.zeros(n)
-        model, data = self.model, self.data
-        if self.identity:
-            qu, vu, tu = q, v, tau
-        else:
-            qu, vu, tu = self.T @ q, self.T @ v, self.T_inv_T @ tau
-        qu = self.pin_q(qu)  # continuous joints: (cos, sin)
-        if self.wall is not None:
-            pin.forwardKinematics(model, data, qu)
-            tip = pin.updateFramePlacement(model, data, self.fid).translation
-            g = float(self.wn @ tip) - self._wn_wp
-            if g < 0.0:
-                J = pin.computeFrameJacobian(model, data, qu, self.fid, _LWA)
-                J = np.asarray(J).reshape(6, self.n)[:3]
-                F = -self.k * g
-                if self.c > 0.0:
-                    F -= self.c * float(self.wn @ (J @ vu))
-                if F > 0.0:
-                    tu = tu + J.T @ (F * self.wn)
-        a = pin.aba(model, data, qu, vu, tu)
-        if not self.identity:
-            a = self.T_inv @ a
-        return np.concatenate((v, a, dz))
 
 
 def _sinusoid_params(w: Signal | None, n: int) -> FloatArray | None:

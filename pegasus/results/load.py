@@ -13,7 +13,7 @@ from pegasus.results.format import _ARRAYS, _EVENT_ARRAYS, _check_values, _get, 
 
 if TYPE_CHECKING:
     from pegasus.dynamics.model import RobotModel
-    from pegasus.simulator import SimulationResult
+    from pegasus.simulation_result import SimulationResult
 
 __all__ = [
     "load_result",
@@ -39,7 +39,7 @@ def load_result(
             its robot cannot be rebuilt (the message names the file and the problem).
     """
     from pegasus.dynamics.contact import Wall
-    from pegasus.simulator import ContactEvent, SimulationResult
+    from pegasus.simulation_result import ContactEvent, SimulationResult
 
     p = Path(path)
     where = f"result file {str(p)!r}"

@@ -35,7 +35,7 @@ else:  # pragma: no cover
 
 if TYPE_CHECKING:
     from pegasus.dynamics.model import RobotModel
-    from pegasus.simulator import SimulationResult
+    from pegasus.simulation_result import SimulationResult
 
 __all__ = [
     "describe_robot",
@@ -60,7 +60,7 @@ def save_result(result: SimulationResult, path: str | os.PathLike[str]) -> Path:
         ResultError: the result holds something that cannot be stored without pickling
             (an object-valued telemetry array, a non-JSON metadata value).
     """
-    from pegasus.simulator import SimulationResult
+    from pegasus.simulation_result import SimulationResult
 
     if not isinstance(result, SimulationResult):
         raise ResultError(f"save_result needs a SimulationResult, got {type(result).__name__}")

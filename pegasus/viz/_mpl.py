@@ -21,7 +21,7 @@ from pegasus.errors import OptionalDependencyMissing, ParameterError, ResultErro
 from pegasus.viz.frames import VIZ_EXTRA
 
 if TYPE_CHECKING:
-    from pegasus.simulator import SimulationResult
+    from pegasus.simulation_result import SimulationResult
 
 FloatArray = NDArray[np.float64]
 

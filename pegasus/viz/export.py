@@ -19,7 +19,7 @@ from pegasus.viz.frames import check_result
 from pegasus.viz.scene import ResultViewer
 
 if TYPE_CHECKING:
-    from pegasus.simulator import SimulationResult
+    from pegasus.simulation_result import SimulationResult
 
 logger = logging.getLogger(__name__)
 logger.addHandler(logging.NullHandler())

@@ -47,7 +47,7 @@ from pegasus.viz.figures_run import (
 from pegasus.viz.frames import check_result
 
 if TYPE_CHECKING:
-    from pegasus.simulator import SimulationResult
+    from pegasus.simulation_result import SimulationResult
 
 __all__ = [
     "CLUSTER_GAP_S",

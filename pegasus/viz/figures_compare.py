@@ -17,7 +17,7 @@ from pegasus.viz.figures_run import impact_window
 from pegasus.viz.frames import check_result
 
 if TYPE_CHECKING:
-    from pegasus.simulator import SimulationResult
+    from pegasus.simulation_result import SimulationResult
 
 
 def tip_normal_position(result: SimulationResult) -> FloatArray:

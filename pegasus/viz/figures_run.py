@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike
 from pegasus.viz._mpl import FloatArray, deg, note, resolve_force_ref, resolve_q_d
 
 if TYPE_CHECKING:
-    from pegasus.simulator import SimulationResult
+    from pegasus.simulation_result import SimulationResult
 
 #: gap [s] between two contact events that starts a new cluster of impacts
 CLUSTER_GAP_S = 0.3

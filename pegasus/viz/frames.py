@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from pegasus.errors import ParameterError, ResultError
 
 if TYPE_CHECKING:
-    from pegasus.simulator import SimulationResult
+    from pegasus.simulation_result import SimulationResult
 
 FloatArray = NDArray[np.float64]
 

@@ -37,7 +37,7 @@ from pegasus.viz.markers import (
 from pegasus.viz.scene import ResultViewer, close_viewer, legend_html
 
 if TYPE_CHECKING:
-    from pegasus.simulator import SimulationResult
+    from pegasus.simulation_result import SimulationResult
 
 __all__ = [
     "ARROW_HEAD_LENGTH",

@@ -58,7 +58,7 @@ from pegasus.viz.markers import (
 )
 
 if TYPE_CHECKING:
-    from pegasus.simulator import SimulationResult
+    from pegasus.simulation_result import SimulationResult
 
 FloatArray = NDArray[np.float64]
 
