@@ -48,6 +48,20 @@ class PrivateLocator(_SourceFileBackedLocatorMixin, _CacheLocator):
         """The folder of this function's index and data files."""
         return self._cache_path
 
+    def get_source_stamp(self) -> Any:
+        """The stamp numba compares with a cached entry's: the source file's (mtime, size).
+
+        A kernel file's stamp covers every kernel file (`kernel_files`): the kernels are
+        split over several files and inline each other, and numba's own stamp (one file)
+        would reload a kernel whose inlined callee, in another file, has changed.
+        """
+        path = Path(self._py_file).resolve()
+        files = kernel_files()
+        if path in files:
+            return tuple((f.name, f.stat().st_mtime, f.stat().st_size) for f in files)
+        st = Path(self._py_file).stat()
+        return st.st_mtime, st.st_size
+
     @classmethod
     def from_function(cls, py_func: Any, py_file: str) -> PrivateLocator | None:
         """A locator for a pegasus kernel or generated chain, else None (numba's own)."""
@@ -68,6 +82,12 @@ def install() -> None:
     locators = impl._locator_classes
     if PrivateLocator not in locators:
         locators.insert(0, PrivateLocator)
+
+
+def kernel_files() -> tuple[Path, ...]:
+    """The files the compiled kernels are split over (one cache stamp covers them all)."""
+    folder = _PACKAGE / "integration"
+    return tuple(sorted(p.resolve() for p in folder.glob("kernels*.py")))
 
 
 def kernel_folder() -> Path:
