@@ -1,5 +1,6 @@
-"""The compiled sliding-mode law (`_k_smc`) and its rigid-body kernels against the Python
-controller and Pinocchio.
+"""The compiled sliding-mode law (`_k_smc`) and its rigid-body kernels against Pinocchio and
+the labelled Python variant of the law (`SlidingModeController._torque_python`: Pinocchio's
+model terms and numpy products; `torque` itself runs `_k_smc`).
 
 Tolerances: the kernels solve the same equations in the same order as the Python code but
 with their own rigid-body recursions (not Pinocchio's) and without BLAS, so results agree
@@ -91,7 +92,7 @@ def _replay(changes: dict, duration: float = 0.6):
             kc_obj.reset(m)
             kc = _SmcKernel.pack(kc_obj)
             assert kc is not None
-        u_py = py.torque(m)
+        u_py = py._torque_python(m)
         k["_k_smc"](kc.params, kc.state, sample_of(m), kc.u)
         scale = max(1.0, float(np.max(np.abs(u_py))))
         worst = max(worst, float(np.max(np.abs(u_py - kc.u))) / scale)
@@ -183,7 +184,7 @@ def test_unsupported_controllers_stay_in_python():
         assert r.info["controller"] == "python"
     r = simulate(setup.robot, q0=setup.q0, duration=0.01, wall=setup.wall,
                  friction=setup.friction, controller=build(paper_scenario()).controller,
-                 options=IntegratorOptions(method="fast"))
+                 options=IntegratorOptions(method="reference"))
     assert r.info["controller"] == "python"
 
 
@@ -210,7 +211,7 @@ def _arrays(res):
 def test_compiled_sample_loop_pauses_do_not_change_the_run(monkeypatch):
     """The compiled sample loop returns to Python at full record blocks, at wall-clock slices
     and at every contact event; none of these may change a bit of the trajectory."""
-    import pegasus.simulator as sim
+    from pegasus.integration import run_loop
 
     # the paper's choices before issue 12 (sign held per sample, xi2(0) = y(0)): 3 onsets
     changes = {"wall.stiffness_N_m": 3e4, "disturbances.w0_std_rad": 1e-4,
@@ -218,7 +219,7 @@ def test_compiled_sample_loop_pauses_do_not_change_the_run(monkeypatch):
                "hinf.xi0": "measured"}
     ref, _ = _closed_loop(True, duration=0.6, **changes)
     assert len(ref.events) >= 4
-    monkeypatch.setattr(sim, "_BLOCK_ROWS", 7)
+    monkeypatch.setattr(run_loop, "_BLOCK_ROWS", 7)
     small, _ = _closed_loop(True, duration=0.6, **changes)
     monkeypatch.undo()
     setup = build(paper_scenario().replace(**changes))

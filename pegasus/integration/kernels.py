@@ -33,6 +33,42 @@ import types
 from typing import Any
 
 from pegasus.control.compiled import Sample
+
+# the kernels of the other files, re-exported: `_compiled` compiles every name in
+# `_KERNEL_NAMES` from this module's globals (and rebinds it in every kernel module)
+from pegasus.integration.kernels_laws import (  # noqa: F401
+    _k_attenuator,
+    _k_ct,
+    _k_dahl_estimate,
+    _k_estimate,
+    _k_filtered_difference,
+    _k_model_terms,
+    _k_pd,
+    _k_sign,
+    _k_smc,
+)
+from pegasus.integration.kernels_rigid_body import (  # noqa: F401
+    _k_aba,
+    _k_base_acceleration,
+    _k_bodies,
+    _k_contact_u,
+    _k_crba,
+    _k_fk,
+    _k_nle,
+    _k_rot,
+    _k_tip,
+    _k_tip_jacobian,
+)
+from pegasus.integration.kernels_spatial import (  # noqa: F401
+    _dot,
+    _k_add_congruence,
+    _k_force_act,
+    _k_motion_inv,
+    _k_rot_block,
+    _mm_into,
+    _mtv_into,
+    _mv_into,
+)
 from pegasus.integration.tableau import _B, _C, _DP_A, _E
 
 _ST_DONE, _ST_CROSS, _ST_UNDERFLOW, _ST_NONFINITE, _ST_SPEED, _ST_BUDGET = 0, 1, 2, 3, 4, 5
@@ -40,608 +76,6 @@ _ST_SLICE = 6  # max_steps accepted/rejected steps done: return so Python can ch
 # `_k_samples` only: every sample done / non-finite torque at sample k / paused at a sample
 # boundary (max_steps done or the output arrays full) so Python can check the clock
 _ST_ALL_SAMPLES, _ST_TORQUE, _ST_PAUSE = 7, 8, 9
-
-
-def _mm_into(A: Any, B: Any, out: Any) -> None:
-    """Out = A @ B (out must not alias A or B)."""
-    m, k = A.shape
-    for i in range(m):
-        for j in range(B.shape[1]):
-            acc = 0.0
-            for r in range(k):
-                acc += A[i, r] * B[r, j]
-            out[i, j] = acc
-
-
-def _mv_into(A: Any, x: Any, out: Any) -> None:
-    """Out = A @ x (out must not alias x)."""
-    m, k = A.shape
-    for i in range(m):
-        acc = 0.0
-        for r in range(k):
-            acc += A[i, r] * x[r]
-        out[i] = acc
-
-
-def _mtv_into(A: Any, x: Any, out: Any) -> None:
-    """Out = A.T @ x (out must not alias x)."""
-    m, k = A.shape
-    for i in range(k):
-        acc = 0.0
-        for r in range(m):
-            acc += A[r, i] * x[r]
-        out[i] = acc
-
-
-def _dot(a: Any, b: Any) -> float:
-    acc = 0.0
-    for i in range(a.shape[0]):
-        acc += a[i] * b[i]
-    return acc
-
-
-def _k_force_act(R: Any, p: Any, f: Any, out: Any) -> None:
-    """Out = X f for the force action X = [[R, 0], [skew(p) R, R]] of a placement (R, p).
-
-    f = [linear; angular] (6,), from the child's frame into the parent's (Pinocchio's
-    ``liMi.act(force)``): out_l = R f_l, out_a = R f_a + p x (R f_l). Out must not alias f.
-    """
-    for r in range(3):
-        out[r] = R[r, 0] * f[0] + R[r, 1] * f[1] + R[r, 2] * f[2]
-        out[3 + r] = R[r, 0] * f[3] + R[r, 1] * f[4] + R[r, 2] * f[5]
-    out[3] += p[1] * out[2] - p[2] * out[1]
-    out[4] += p[2] * out[0] - p[0] * out[2]
-    out[5] += p[0] * out[1] - p[1] * out[0]
-
-
-def _k_motion_inv(R: Any, p: Any, m: Any, out: Any) -> None:
-    """Out = X^T m, the inverse motion action of (R, p): parent's motion into the child's.
-
-    m = [linear; angular] (6,): out_l = R^T (m_l - p x m_a), out_a = R^T m_a (Pinocchio's
-    ``liMi.actInv(motion)``). Out must not alias m.
-    """
-    d0 = m[0] - (p[1] * m[5] - p[2] * m[4])
-    d1 = m[1] - (p[2] * m[3] - p[0] * m[5])
-    d2 = m[2] - (p[0] * m[4] - p[1] * m[3])
-    for c in range(3):
-        out[c] = R[0, c] * d0 + R[1, c] * d1 + R[2, c] * d2
-        out[3 + c] = R[0, c] * m[3] + R[1, c] * m[4] + R[2, c] * m[5]
-
-
-def _k_rot_block(R: Any, A: Any, r0: int, c0: int, W: Any, out: Any) -> None:
-    """Out (3, 3) = R A[r0:r0+3, c0:c0+3] R^T (W (3, 3): scratch)."""
-    for r in range(3):
-        for c in range(3):
-            W[r, c] = R[r, 0] * A[r0, c0 + c] + R[r, 1] * A[r0 + 1, c0 + c] \
-                + R[r, 2] * A[r0 + 2, c0 + c]
-    for r in range(3):
-        for c in range(3):
-            out[r, c] = W[r, 0] * R[c, 0] + W[r, 1] * R[c, 1] + W[r, 2] * R[c, 2]
-
-
-def _k_add_congruence(R: Any, p: Any, A: Any, W: Any, out: Any) -> None:
-    """Set out += X A X^T: a child's (articulated) inertia A (6, 6) in its parent's frame.
-
-    X = [[R, 0], [P R, R]] is the force action of the child's placement (R, p), P = skew(p),
-    and A = [[A, B], [B^T, D]] is symmetric. With A' = R A R^T, B' = R B R^T, D' = R D R^T:
-    X A X^T = [[A', B' - A' P], [B'^T + P A', D' + P B' - B'^T P - P A' P]], which costs a
-    third of the two dense 6x6 products. W (6, 3, 3): scratch.
-    """
-    Ap, Bp, Dp, AP, PB = W[1], W[2], W[3], W[4], W[5]
-    _k_rot_block(R, A, 0, 0, W[0], Ap)
-    _k_rot_block(R, A, 0, 3, W[0], Bp)
-    _k_rot_block(R, A, 3, 3, W[0], Dp)
-    p0, p1, p2 = p[0], p[1], p[2]
-    for r in range(3):
-        AP[r, 0] = Ap[r, 1] * p2 - Ap[r, 2] * p1
-        AP[r, 1] = Ap[r, 2] * p0 - Ap[r, 0] * p2
-        AP[r, 2] = Ap[r, 0] * p1 - Ap[r, 1] * p0
-    for c in range(3):
-        PB[0, c] = p1 * Bp[2, c] - p2 * Bp[1, c]
-        PB[1, c] = p2 * Bp[0, c] - p0 * Bp[2, c]
-        PB[2, c] = p0 * Bp[1, c] - p1 * Bp[0, c]
-    for r in range(3):
-        for c in range(3):
-            out[r, c] += Ap[r, c]
-            tr = Bp[r, c] - AP[r, c]
-            out[r, 3 + c] += tr
-            out[3 + c, r] += tr
-    for c in range(3):
-        # P (A' P), column c
-        pap0 = p1 * AP[2, c] - p2 * AP[1, c]
-        pap1 = p2 * AP[0, c] - p0 * AP[2, c]
-        pap2 = p0 * AP[1, c] - p1 * AP[0, c]
-        out[3, 3 + c] += Dp[0, c] + PB[0, c] + PB[c, 0] - pap0
-        out[4, 3 + c] += Dp[1, c] + PB[1, c] + PB[c, 1] - pap1
-        out[5, 3 + c] += Dp[2, c] + PB[2, c] + PB[c, 2] - pap2
-
-
-def _k_base_acceleration(gravity: Any, a0: Any) -> None:
-    """Spatial acceleration of the base, [-g; 0]: gravity as a fictitious acceleration."""
-    for c in range(3):
-        a0[c] = -gravity[c]
-        a0[3 + c] = 0.0
-
-
-def _k_rot(ax: Any, q: float, out: Any) -> None:
-    c, s = math.cos(q), math.sin(q)
-    x, y_, z = ax[0], ax[1], ax[2]
-    t = 1.0 - c
-    out[0, 0] = c + t * x * x
-    out[0, 1] = t * x * y_ - s * z
-    out[0, 2] = t * x * z + s * y_
-    out[1, 0] = t * x * y_ + s * z
-    out[1, 1] = c + t * y_ * y_
-    out[1, 2] = t * y_ * z - s * x
-    out[2, 0] = t * x * z - s * y_
-    out[2, 1] = t * y_ * z + s * x
-    out[2, 2] = c + t * z * z
-
-
-def _k_fk(P: Any, qu: Any) -> None:
-    """Joint placements into the workspace of P (no allocation).
-
-    liM_i = (liR, lip) in the parent, oM_i = (oR, op) in the world.
-    """
-    jA, jR, jP = P.axis, P.placement_R, P.placement_p
-    liR, oR, lip, op = P.R_parent, P.R_world, P.p_parent, P.p_world
-    rot, t3 = P.rot, P.t3
-    n = jA.shape[0]
-    for i in range(n):
-        Rp = jR[i]
-        pp = jP[i]
-        ax = jA[i]
-        if not P.prismatic[i]:
-            _k_rot(ax, qu[i], rot)
-            _mm_into(Rp, rot, liR[i])
-            for m in range(3):
-                lip[i, m] = pp[m]
-        else:
-            for m in range(3):
-                liR[i, m, 0] = Rp[m, 0]
-                liR[i, m, 1] = Rp[m, 1]
-                liR[i, m, 2] = Rp[m, 2]
-                t3[m] = ax[m] * qu[i]
-            for m in range(3):
-                lip[i, m] = pp[m] + (Rp[m, 0] * t3[0] + Rp[m, 1] * t3[1] + Rp[m, 2] * t3[2])
-        par = P.parent[i]
-        if par < 0:
-            for m in range(3):
-                oR[i, m, 0] = liR[i, m, 0]
-                oR[i, m, 1] = liR[i, m, 1]
-                oR[i, m, 2] = liR[i, m, 2]
-                op[i, m] = lip[i, m]
-        else:
-            _mm_into(oR[par], liR[i], oR[i])
-            Ro = oR[par]
-            for m in range(3):
-                op[i, m] = (Ro[m, 0] * lip[i, 0] + Ro[m, 1] * lip[i, 1]
-                            + Ro[m, 2] * lip[i, 2]) + op[par, m]
-
-
-def _k_tip(P: Any, tip: Any) -> None:
-    """Tip frame origin in the world [m] into ``tip`` (kinematics done)."""
-    fj, fp = P.tip_joint, P.tip_offset
-    oR, op = P.R_world, P.p_world
-    R = oR[fj]
-    for m in range(3):
-        tip[m] = (R[m, 0] * fp[0] + R[m, 1] * fp[1] + R[m, 2] * fp[2]) + op[fj, m]
-
-
-def _k_tip_jacobian(P: Any, tip: Any, J: Any) -> None:
-    """Linear tip Jacobian [m/rad], world axes, URDF coordinates, into J (3, n).
-
-    Kinematics and ``tip`` done.
-    """
-    jA, anc = P.axis, P.supports_tip
-    oR, op = P.R_world, P.p_world
-    w, r = P.w3, P.r3
-    n = jA.shape[0]
-    for j in range(n):
-        for m in range(3):
-            J[m, j] = 0.0
-        if anc[j]:
-            _mv_into(oR[j], jA[j], w)
-            if not P.prismatic[j]:
-                for m in range(3):
-                    r[m] = tip[m] - op[j, m]
-                J[0, j] = w[1] * r[2] - w[2] * r[1]
-                J[1, j] = w[2] * r[0] - w[0] * r[2]
-                J[2, j] = w[0] * r[1] - w[1] * r[0]
-            else:
-                for m in range(3):
-                    J[m, j] = w[m]
-
-
-def _k_contact_u(P: Any, qu: Any, vu: Any, tau_cu: Any) -> Any:
-    """Gap [m], force [N] at (qu, vu) (URDF coordinates, kinematics done); tau_cu += J^T f."""
-    J, tip, wn, wp = P.tip_jacobian, P.tip, P.wall_normal, P.wall_point
-    n = J.shape[1]
-    _k_tip(P, tip)
-    g = 0.0
-    for m in range(3):
-        g += wn[m] * (tip[m] - wp[m])
-    if g >= 0.0:
-        return g, 0.0
-    _k_tip_jacobian(P, tip, J)
-    rate = 0.0
-    if P.wall_damping > 0.0:
-        for m in range(3):
-            s = 0.0
-            for j in range(n):
-                s += J[m, j] * vu[j]
-            rate += wn[m] * s
-    F = -P.wall_stiffness * g - P.wall_damping * rate
-    if F <= 0.0:
-        return g, 0.0
-    if P.has_wall:
-        for j in range(n):
-            s = 0.0
-            for m in range(3):
-                s += J[m, j] * wn[m]
-            tau_cu[j] += F * s
-    return g, F
-
-
-def _k_bodies(P: Any, vu: Any) -> None:
-    """First pass of the recursive algorithms (kinematics done), into the workspace of P.
-
-    Joint motion subspaces S_i, body velocities v_i [m/s,
-    rad/s], velocity-product accelerations c_i = v_i x S_i vu_i and bias forces
-    p_i = v_i x* (I_i v_i), each in body i's frame (Pinocchio's conventions).
-    """
-    jA, inert = P.axis, P.inertia
-    liR, lip = P.R_parent, P.p_parent
-    vel, cb, pA, S = P.body_velocity, P.body_bias_acc, P.body_bias_force, P.motion_subspace
-    v, h = P.v6, P.h6
-    n = jA.shape[0]
-    for i in range(n):
-        ax = jA[i]
-        for c in range(3):
-            S[i, c] = 0.0
-            S[i, 3 + c] = 0.0
-        if not P.prismatic[i]:
-            for c in range(3):
-                S[i, 3 + c] = ax[c]
-        else:
-            for c in range(3):
-                S[i, c] = ax[c]
-        par = P.parent[i]
-        if par >= 0:
-            _k_motion_inv(liR[i], lip[i], vel[par], v)
-        else:
-            for c in range(6):
-                v[c] = 0.0
-        vi = vel[i]
-        for c in range(6):
-            vi[c] = v[c] + S[i, c] * vu[i]
-        # c = vi x_m sq with sq = S_i vu_i
-        lw, av = vi[0:3], vi[3:6]
-        qi = vu[i]
-        sl0, sl1, sl2 = S[i, 0] * qi, S[i, 1] * qi, S[i, 2] * qi
-        sa0, sa1, sa2 = S[i, 3] * qi, S[i, 4] * qi, S[i, 5] * qi
-        cb[i, 0] = av[1] * sl2 - av[2] * sl1 + lw[1] * sa2 - lw[2] * sa1
-        cb[i, 1] = av[2] * sl0 - av[0] * sl2 + lw[2] * sa0 - lw[0] * sa2
-        cb[i, 2] = av[0] * sl1 - av[1] * sl0 + lw[0] * sa1 - lw[1] * sa0
-        cb[i, 3] = av[1] * sa2 - av[2] * sa1
-        cb[i, 4] = av[2] * sa0 - av[0] * sa2
-        cb[i, 5] = av[0] * sa1 - av[1] * sa0
-        # pA = vi x_f (I vi)
-        _mv_into(inert[i], vi, h)
-        fl, fa = h[0:3], h[3:6]
-        pA[i, 0] = av[1] * fl[2] - av[2] * fl[1]
-        pA[i, 1] = av[2] * fl[0] - av[0] * fl[2]
-        pA[i, 2] = av[0] * fl[1] - av[1] * fl[0]
-        pA[i, 3] = av[1] * fa[2] - av[2] * fa[1] + lw[1] * fl[2] - lw[2] * fl[1]
-        pA[i, 4] = av[2] * fa[0] - av[0] * fa[2] + lw[2] * fl[0] - lw[0] * fl[2]
-        pA[i, 5] = av[0] * fa[1] - av[1] * fa[0] + lw[0] * fl[1] - lw[1] * fl[0]
-
-
-def _k_aba(P: Any, qu: Any, vu: Any, tauu: Any, au: Any) -> None:
-    """Featherstone's articulated-body algorithm (Pinocchio's conventions), kinematics done.
-
-    Works in the workspace arrays of P (no allocation).
-    """
-    ji, inert, W3 = P.parent, P.inertia, P.congruence_scratch
-    liR, lip = P.R_parent, P.p_parent
-    cb, pA, U, S, acc = (P.body_bias_acc, P.body_bias_force, P.aba_U, P.motion_subspace,
-                         P.body_acc)
-    IA = P.body_inertia
-    D, uu = P.aba_D, P.aba_u
-    v, pa, ai, a0 = P.v6, P.pa6, P.ai6, P.a0
-    Ia = P.Ia6
-    n = ji.shape[0]
-    _k_bodies(P, vu)
-    for i in range(n):
-        for a in range(6):
-            for c in range(6):
-                IA[i, a, c] = inert[i, a, c]
-    for i in range(n - 1, -1, -1):
-        Ui = U[i]
-        _mv_into(IA[i], S[i], Ui)
-        Di = _dot(S[i], Ui)
-        D[i] = Di
-        ui = tauu[i] - _dot(S[i], pA[i])
-        uu[i] = ui
-        par = ji[i]
-        if par >= 0:
-            for a in range(6):
-                for c in range(6):
-                    Ia[a, c] = IA[i, a, c] - Ui[a] * Ui[c] / Di
-            _mv_into(Ia, cb[i], pa)
-            r = ui / Di
-            for a in range(6):
-                pa[a] = pA[i, a] + pa[a] + Ui[a] * r
-            _k_add_congruence(liR[i], lip[i], Ia, W3, IA[par])
-            _k_force_act(liR[i], lip[i], pa, v)
-            for a in range(6):
-                pA[par, a] += v[a]
-    _k_base_acceleration(P.gravity, a0)
-    for i in range(n):
-        par = ji[i]
-        ap = a0 if par < 0 else acc[par]
-        _k_motion_inv(liR[i], lip[i], ap, ai)
-        for c in range(6):
-            ai[c] += cb[i, c]
-        qdd = (uu[i] - _dot(U[i], ai)) / D[i]
-        for c in range(6):
-            acc[i, c] = ai[c] + S[i, c] * qdd
-        au[i] = qdd
-
-
-def _k_nle(P: Any, out: Any) -> None:
-    """Nonlinear effects h = C(q, v) v + g(q) [N m], URDF coordinates, into out (n,).
-
-    Recursive Newton-Euler with zero joint acceleration (Pinocchio's nonLinearEffects);
-    `_k_fk` and `_k_bodies` done. Gravity enters as the base acceleration -g.
-    """
-    ji, inert = P.parent, P.inertia
-    liR, lip = P.R_parent, P.p_parent
-    cb, pA, S, acc, f = (P.body_bias_acc, P.body_bias_force, P.motion_subspace, P.body_acc,
-                         P.body_force)
-    a0, h6 = P.a0, P.h6
-    n = ji.shape[0]
-    _k_base_acceleration(P.gravity, a0)
-    for i in range(n):
-        par = ji[i]
-        ap = a0 if par < 0 else acc[par]
-        _k_motion_inv(liR[i], lip[i], ap, acc[i])
-        for c in range(6):
-            acc[i, c] += cb[i, c]
-        _mv_into(inert[i], acc[i], f[i])
-        for c in range(6):
-            f[i, c] += pA[i, c]
-    for i in range(n - 1, -1, -1):
-        out[i] = _dot(S[i], f[i])
-        par = ji[i]
-        if par >= 0:
-            _k_force_act(liR[i], lip[i], f[i], h6)
-            for c in range(6):
-                f[par, c] += h6[c]
-
-
-def _k_crba(P: Any, M: Any) -> None:
-    """Joint-space inertia M(q) [kg m^2], URDF coordinates, full symmetric, into M (n, n).
-
-    Composite rigid-body algorithm; `_k_fk` and `_k_bodies` done (uses S).
-    """
-    ji, inert, W3 = P.parent, P.inertia, P.congruence_scratch
-    liR, lip = P.R_parent, P.p_parent
-    S = P.motion_subspace
-    Ic = P.body_inertia
-    F, G = P.v6, P.h6
-    n = ji.shape[0]
-    for i in range(n):
-        for a in range(6):
-            for c in range(6):
-                Ic[i, a, c] = inert[i, a, c]
-    for i in range(n - 1, -1, -1):
-        _mv_into(Ic[i], S[i], F)
-        M[i, i] = _dot(S[i], F)
-        j = i
-        while ji[j] >= 0:
-            _k_force_act(liR[j], lip[j], F, G)
-            for c in range(6):
-                F[c] = G[c]
-            j = ji[j]
-            M[i, j] = _dot(S[j], F)
-            M[j, i] = M[i, j]
-        par = ji[i]
-        if par >= 0:
-            _k_add_congruence(liR[i], lip[i], Ic[i], W3, Ic[par])
-
-
-def _k_sign(x: float) -> float:
-    if x > 0.0:
-        return 1.0
-    if x < 0.0:
-        return -1.0
-    return x
-
-
-def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
-    """One sample of `SlidingModeController.torque` (law 13, observers 35-36) into u (n,).
-
-    The compiled law's door signature (`pegasus.control.compiled`): p, the law's named
-    parameters (`pegasus.integration.controller_params.SmcParams`: gains, options, the
-    controller's model ``p.plant``, observer matrices, scratch, telemetry); state
-    [x1, eta, q_prev, v_hat, z_hat, xi] (7 n,), advanced in place; m, the sample
-    (`pegasus.control.compiled.Sample`: m.q measured positions [rad], m.v, m.z true velocity
-    and Dahl state, read in full mode only). Writes p.telemetry (4 n + 1,):
-    [s, u_inf, x3, x4, model contact force F]. Same equations in the same order as the
-    Python controller, so the same torque to rounding.
-    """
-    plant = p.plant
-    T = plant.T  # q_urdf = T q
-    q, v, z = m.q, m.v, m.z
-    n = q.shape[0]
-    qd, lam, mu, nu, beta, sigma0, phi = p.q_d, p.lambda_, p.mu, p.nu, p.beta, p.sigma0, p.phi
-    x2, x3, x4, uinf, s, sw, inner = p.x2, p.x3, p.x4, p.u_inf, p.s, p.switch, p.inner
-    qu, x3u, hu, hp, tc = p.q_urdf, p.x3_urdf, p.h_urdf, p.h, p.tau_c
-    Mu, Mt, TM, J, Jp, tip = p.M_urdf, p.M, p.TM, p.tip_jacobian_urdf, p.tip_jacobian, p.tip
-    tele = p.telemetry
-    x1 = state[0:n]
-    eta = state[n : 2 * n]
-    qprev = state[2 * n : 3 * n]
-    vh = state[3 * n : 4 * n]
-    zh = state[4 * n : 5 * n]
-    xi = state[5 * n : 7 * n]
-    for i in range(n):
-        x2[i] = q[i] - qd[i]
-    # (x3, x4): true (full mode) or filtered difference and Dahl model (output mode)
-    if p.output_mode:
-        for i in range(n):
-            diff = (q[i] - qprev[i]) / p.diff_ts
-            vh[i] = p.diff_pole * vh[i] + (1.0 - p.diff_pole) * diff
-            qprev[i] = q[i]
-            x3[i] = vh[i]
-        for i in range(n):
-            if p.dahl_model:
-                zo = zh[i]
-                zinf = p.dahl_coulomb[i] * _k_sign(x3[i])
-                decay = math.exp(-p.dahl_sigma1[i] * abs(x3[i]) * p.dahl_ts / p.dahl_coulomb[i])
-                zh[i] = zinf + (zo - zinf) * decay
-                x4[i] = zo
-            else:
-                x4[i] = 0.0
-    else:
-        for i in range(n):
-            x3[i] = v[i]
-            x4[i] = z[i] if p.dahl_model else 0.0
-    # u_inf = Ck xi, then xi <- Ad xi + Bd (q - q_d) (eq 35-36, exact ZOH)
-    if p.has_attenuator:
-        xn = p.xi_next
-        _mv_into(p.Ck, xi, uinf)
-        _mv_into(p.Ad, xi, xn)
-        for r in range(2 * n):
-            acc = 0.0
-            for i in range(n):
-                acc += p.Bd[r, i] * (q[i] - p.attenuator_q_d[i])
-            xn[r] += acc
-        for r in range(2 * n):
-            xi[r] = xn[r]
-    else:
-        for i in range(n):
-            uinf[i] = 0.0
-    for i in range(n):
-        s[i] = nu[i] * x1[i] + mu[i] * x2[i] + x3[i] - eta[i]
-        if p.boundary_layer:
-            sw[i] = min(max(s[i] / phi[i], -1.0), 1.0)
-        else:
-            sw[i] = _k_sign(s[i])
-        if p.printed_law:
-            inner[i] = x2[i] + x3[i] - uinf[i] + lam[i] * s[i]
-        else:
-            inner[i] = nu[i] * x2[i] + mu[i] * x3[i] - uinf[i] + lam[i] * s[i]
-        if p.beta_in_acceleration:
-            inner[i] = inner[i] + beta[i] * sw[i]
-    ident = plant.identity
-    if ident:
-        for i in range(n):
-            qu[i] = q[i]
-            x3u[i] = x3[i]
-    else:
-        _mv_into(T, q, qu)
-        _mv_into(T, x3, x3u)
-    _k_fk(plant, qu)
-    _k_bodies(plant, x3u)
-    _k_nle(plant, hu)
-    _k_crba(plant, Mu)
-    # contact feed-forward tau_c = J^T (F n) of the controller's wall model (eq 6)
-    F = 0.0
-    for i in range(n):
-        tc[i] = 0.0
-    wn = p.wall_normal
-    if p.jacobian_feedforward and p.has_wall_model:
-        _k_tip(plant, tip)
-        g = 0.0
-        for r in range(3):
-            g += wn[r] * (tip[r] - p.wall_point[r])
-        if g < 0.0:
-            F = -p.wall_stiffness * g - p.wall_damping * 0.0
-            if not F > 0.0:
-                F = 0.0
-        if F != 0.0:
-            _k_tip_jacobian(plant, tip, J)
-            if ident:
-                for r in range(3):
-                    for i in range(n):
-                        Jp[r, i] = J[r, i]
-            else:
-                _mm_into(J, T, Jp)
-            for i in range(n):
-                acc = 0.0
-                for r in range(3):
-                    acc += Jp[r, i] * (F * wn[r])
-                tc[i] = acc
-    if ident:
-        for i in range(n):
-            hp[i] = hu[i]
-        for a in range(n):
-            for c in range(n):
-                Mt[a, c] = Mu[a, c]
-    else:
-        _mtv_into(T, hu, hp)
-        _mm_into(T.T, Mu, TM)  # M = (T^T Mu) T
-        _mm_into(TM, T, Mt)
-    for i in range(n):
-        acc = 0.0
-        for c in range(n):
-            acc += Mt[i, c] * inner[c]
-        u[i] = hp[i] + sigma0[i] * x3[i] + x4[i] - tc[i] - acc
-        if not p.beta_in_acceleration:
-            u[i] = u[i] - beta[i] * sw[i]
-    ts = p.integrator_ts
-    for i in range(n):
-        x1[i] = x1[i] + ts * x2[i]
-        eta[i] = eta[i] + ts * uinf[i]
-        tele[i] = s[i]
-        tele[n + i] = uinf[i]
-        tele[2 * n + i] = x3[i]
-        tele[3 * n + i] = x4[i]
-    tele[4 * n] = F
-
-
-def _k_pd(p: Any, state: Any, m: Any, u: Any) -> None:
-    """One sample of `PDGravityController`: u = G(q) - Kp (q - q_d) - Kd x3 + tau_ff [N m].
-
-    The door signature of `pegasus.control.compiled`. p: `PdParams` (the controller's model
-    ``p.plant``, gains, feed-forward, the filtered difference's pole and sample time,
-    scratch); state [q_prev, v_hat] (2 n,) of the filtered difference (output mode); x3 is
-    m.v in full mode. Writes p.telemetry (n,): x3.
-    """
-    plant = p.plant
-    q = m.q
-    n = q.shape[0]
-    x3, qu, zero, hu, g = p.x3, p.q_urdf, p.zero, p.h_urdf, p.g
-    qprev = state[0:n]
-    vh = state[n : 2 * n]
-    if p.output_mode:
-        for i in range(n):
-            diff = (q[i] - qprev[i]) / p.diff_ts
-            vh[i] = p.diff_pole * vh[i] + (1.0 - p.diff_pole) * diff
-            qprev[i] = q[i]
-            x3[i] = vh[i]
-    else:
-        for i in range(n):
-            x3[i] = m.v[i]
-    # G(q) = T^T g_urdf(T q): the recursive Newton-Euler terms at zero velocity
-    if plant.identity:
-        for i in range(n):
-            qu[i] = q[i]
-    else:
-        _mv_into(plant.T, q, qu)
-    _k_fk(plant, qu)
-    _k_bodies(plant, zero)
-    _k_nle(plant, hu)
-    if plant.identity:
-        for i in range(n):
-            g[i] = hu[i]
-    else:
-        _mtv_into(plant.T, hu, g)
-    for i in range(n):
-        u[i] = g[i] - p.kp[i] * (q[i] - p.q_d[i]) - p.kd[i] * x3[i] + p.tau_ff[i]
-        p.telemetry[i] = x3[i]
 
 
 def _k_rhs(P: Any, t: float, y: Any, tau: Any, out: Any) -> None:
@@ -978,15 +412,20 @@ _KERNEL_NAMES = (
     "_k_rot_block", "_k_add_congruence", "_k_base_acceleration",
     "_k_rot", "_k_fk", "_k_tip",
     "_k_tip_jacobian", "_k_contact_u", "_k_bodies", "_k_aba", "_k_nle", "_k_crba", "_k_sign",
-    "_k_smc", "_k_pd", "_k_rhs", "_k_sample_info",
+    "_k_filtered_difference", "_k_dahl_estimate", "_k_attenuator",
+    "_k_estimate", "_k_model_terms", "_k_smc", "_k_ct", "_k_pd", "_k_rhs", "_k_sample_info",
     "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_interval", "_k_samples",
 
     "_k_check",
 )
 _KERNELS: dict[str, Any] = {}
+#: the modules the kernels are split into (`kernels` itself: rhs, step, interval, sample loop)
+_KERNEL_MODULES = ("pegasus.integration.kernels_spatial", "pegasus.integration.kernels_rigid_body",
+                   "pegasus.integration.kernels_laws")
 _INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_force_act", "_k_motion_inv",
            "_k_rot_block", "_k_add_congruence",
-           "_k_base_acceleration", "_k_rot", "_k_tip", "_k_rhs", "_k_gap")
+           "_k_base_acceleration", "_k_rot", "_k_tip", "_k_rhs", "_k_gap", "_k_estimate",
+           "_k_model_terms", "_k_filtered_difference", "_k_dahl_estimate", "_k_attenuator")
 
 
 
@@ -1035,9 +474,13 @@ def _compiled() -> dict[str, Any]:
         ).call_chain
         for name in _KERNEL_NAMES:
             _KERNELS[name + "_py"] = g[name]
+        mods = [g] + [vars(importlib.import_module(m)) for m in _KERNEL_MODULES]
         for name in _KERNEL_NAMES:
             opts = {"inline": "always"} if name in _INLINE else {}
-            g[name] = numba.njit(cache=cache, nogil=True, **_no_nrt(), **opts)(g[name])
+            jitted = numba.njit(cache=cache, nogil=True, **_no_nrt(), **opts)(g[name])
+            for mg in mods:  # every kernel module resolves its globals to the compiled one
+                if name in mg:
+                    mg[name] = jitted
         g["_law"] = g["_k_smc"]  # the law of the cached `_k_samples`, resolved when compiled
         for name in _KERNEL_NAMES:
             _KERNELS[name] = g[name]
@@ -1045,7 +488,7 @@ def _compiled() -> dict[str, Any]:
 
 
 _LOOPS: dict[Any, Any] = {}
-_BUILTIN_LAWS = ("_k_pd",)  # laws of pegasus besides `_k_smc` whose loops are disk-cached
+_BUILTIN_LAWS = ("_k_pd", "_k_ct")  # laws of pegasus besides `_k_smc` whose loops are disk-cached
 
 
 def samples_loop(law: Any) -> Any:
