@@ -181,6 +181,44 @@ class _LawKernel:
                 t, {k: rows[:, j * n : (j + 1) * n] for j, k in enumerate(self.telemetry_keys)})
 
 
+
+def _wall_model_fields(wall: Any) -> dict[str, Any]:
+    """The wall-model fields shared by `SmcParams` and `CtParams` (zeros without a wall)."""
+    return dict(
+        has_wall_model=wall is not None,
+        wall_normal=np.array(wall.n, dtype=float) if wall is not None else np.zeros(3),
+        wall_point=np.array(wall.p, dtype=float) if wall is not None else np.zeros(3),
+        wall_stiffness=float(wall.stiffness) if wall is not None else 0.0,
+        wall_damping=float(wall.damping) if wall is not None else 0.0,
+    )
+
+
+def _estimator_fields(est: Any, output: bool, n: int) -> dict[str, Any]:
+    """The output-feedback estimators' constants shared by `SmcParams` and `CtParams`."""
+    dahl = output and est._dahl is not None
+
+    def vec(x: Any) -> FloatArray:
+        return np.array(np.broadcast_to(np.asarray(x, dtype=float), (n,)))
+
+    return dict(
+        diff_pole=float(est._diff._a) if output else 0.0,
+        diff_ts=float(est._diff._ts) if output else 0.0,
+        dahl_ts=float(est._dahl._ts) if dahl else 0.0,
+        dahl_sigma1=vec(est._dahl._s1) if dahl else np.ones(n),
+        dahl_coulomb=vec(est._dahl._fc) if dahl else np.ones(n),
+    )
+
+
+def _model_scratch(n: int) -> dict[str, Any]:
+    """Scratch of `_k_model_terms` (shared by `SmcParams` and `CtParams`)."""
+    return dict(
+        inner=np.zeros(n), q_urdf=np.zeros(n), x3_urdf=np.zeros(n), h_urdf=np.zeros(n),
+        h=np.zeros(n), tau_c=np.zeros(n),
+        M_urdf=np.zeros((n, n)), M=np.zeros((n, n)), TM=np.zeros((n, n)),
+        tip=np.zeros(3), tip_jacobian_urdf=np.zeros((3, n)), tip_jacobian=np.zeros((3, n)),
+    )
+
+
 class _SmcKernel(_LawKernel):
     """A SlidingModeController packed for `_k_smc`, or `pack` returns None."""
 
@@ -226,7 +264,6 @@ class _SmcKernel(_LawKernel):
         att = ctrl.attenuator
         wall = ctrl.wall
         output = ctrl.mode == "output"
-        dahl = output and est._dahl is not None
         if att is not None:
             Ad, Bd = (np.array(m, dtype=float) for m in att.discrete_matrices)
             Ck = np.array(att.synthesis.Ck, dtype=float)
@@ -248,23 +285,12 @@ class _SmcKernel(_LawKernel):
             printed_law=bool(ctrl.printed_law),
             jacobian_feedforward=ctrl.contact_feedforward == "jacobian",
             dahl_model=ctrl.friction is not None,
-            has_wall_model=wall is not None,
-            wall_normal=np.array(wall.n, dtype=float) if wall is not None else np.zeros(3),
-            wall_point=np.array(wall.p, dtype=float) if wall is not None else np.zeros(3),
-            wall_stiffness=float(wall.stiffness) if wall is not None else 0.0,
-            wall_damping=float(wall.damping) if wall is not None else 0.0,
+            **_wall_model_fields(wall),
             integrator_ts=float(ctrl._ts),
-            diff_pole=float(est._diff._a) if output else 0.0,
-            diff_ts=float(est._diff._ts) if output else 0.0,
-            dahl_ts=float(est._dahl._ts) if dahl else 0.0,
-            dahl_sigma1=vec(est._dahl._s1) if dahl else np.ones(n),
-            dahl_coulomb=vec(est._dahl._fc) if dahl else np.ones(n),
+            **_estimator_fields(est, output, n),
             Ad=Ad, Bd=Bd, Ck=Ck,
             x2=np.zeros(n), x3=np.zeros(n), x4=np.zeros(n), u_inf=np.zeros(n), s=np.zeros(n),
-            switch=np.zeros(n), inner=np.zeros(n), q_urdf=np.zeros(n), x3_urdf=np.zeros(n),
-            h_urdf=np.zeros(n), h=np.zeros(n), tau_c=np.zeros(n),
-            M_urdf=np.zeros((n, n)), M=np.zeros((n, n)), TM=np.zeros((n, n)),
-            tip=np.zeros(3), tip_jacobian_urdf=np.zeros((3, n)), tip_jacobian=np.zeros((3, n)),
+            switch=np.zeros(n), **_model_scratch(n),
             xi_next=np.zeros(2 * n), telemetry=np.zeros(4 * n + 1),
         )
         k = cls(ctrl, params)
@@ -405,25 +431,13 @@ class _CtKernel(_LawKernel):
         est = ctrl._estimator
         wall = ctrl.wall
         output = est.mode == "output"
-        dahl = output and est._dahl is not None
         params = CtParams(
             plant=Pc, q_d=np.array(ctrl.q_d, dtype=float), kp=np.array(ctrl.kp, dtype=float),
             kd=np.array(ctrl.kd, dtype=float), sigma0=np.array(ctrl._sigma0, dtype=float),
             output_mode=output, dahl_model=est.friction is not None,
-            jacobian_feedforward=True, has_wall_model=wall is not None,
-            wall_normal=np.array(wall.n, dtype=float) if wall is not None else np.zeros(3),
-            wall_point=np.array(wall.p, dtype=float) if wall is not None else np.zeros(3),
-            wall_stiffness=float(wall.stiffness) if wall is not None else 0.0,
-            wall_damping=float(wall.damping) if wall is not None else 0.0,
-            diff_pole=float(est._diff._a) if output else 0.0,
-            diff_ts=float(est._diff._ts) if output else 0.0,
-            dahl_ts=float(est._dahl._ts) if dahl else 0.0,
-            dahl_sigma1=np.array(est._dahl._s1, dtype=float) if dahl else np.ones(n),
-            dahl_coulomb=np.array(est._dahl._fc, dtype=float) if dahl else np.ones(n),
-            x3=np.zeros(n), x4=np.zeros(n), inner=np.zeros(n), q_urdf=np.zeros(n),
-            x3_urdf=np.zeros(n), h_urdf=np.zeros(n), h=np.zeros(n), tau_c=np.zeros(n),
-            M_urdf=np.zeros((n, n)), M=np.zeros((n, n)), TM=np.zeros((n, n)),
-            tip=np.zeros(3), tip_jacobian_urdf=np.zeros((3, n)), tip_jacobian=np.zeros((3, n)),
+            jacobian_feedforward=True, **_wall_model_fields(wall),
+            **_estimator_fields(est, output, n),
+            x3=np.zeros(n), x4=np.zeros(n), **_model_scratch(n),
             telemetry=np.zeros(2 * n),
         )
         k = cls(ctrl, params)

@@ -296,13 +296,18 @@ def add_rebounds_command(subparsers: Any) -> None:
                    help="speed start gap [m], default 0.005")
     p.add_argument("--approach-speed", type=float, metavar="M_S",
                    help="speed start's tip speed toward the wall [m/s], default 0.1")
+    p.add_argument("--no-plot", action="store_true", help="do not draw rebounds.png")
+    _add_study_run_options(p)
+    p.set_defaults(func=cmd_rebounds)
+
+
+def _add_study_run_options(p: Any) -> None:
+    """Where and how a study's sweeps run (shared by ``rebounds`` and ``robustness``)."""
     p.add_argument("--workers", type=int, metavar="N", help="local worker processes")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler")
     p.add_argument("--resume", action="store_true", help="keep finished runs, run the rest")
     p.add_argument("--overwrite", action="store_true", help="replace existing tables")
-    p.add_argument("--no-plot", action="store_true", help="do not draw rebounds.png")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_rebounds)
 
 
 def cmd_rebounds(args: argparse.Namespace) -> int:
@@ -358,11 +363,7 @@ def add_robustness_command(subparsers: Any) -> None:
                    help="model stiffness / true stiffness, default: 0.5,2")
     p.add_argument("--duration", type=float, metavar="S",
                    help="per run [s], default: the scenario's (10 s for the paper)")
-    p.add_argument("--workers", type=int, metavar="N", help="local worker processes")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler")
-    p.add_argument("--resume", action="store_true", help="keep finished runs, run the rest")
-    p.add_argument("--overwrite", action="store_true", help="replace existing tables")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_study_run_options(p)
     p.set_defaults(func=cmd_robustness)
 
 

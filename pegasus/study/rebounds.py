@@ -25,7 +25,6 @@ rebounds) per controller and approach/mode, and `summary_rows` gives the short t
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import math
 from collections.abc import Sequence
@@ -37,6 +36,7 @@ import numpy as np
 
 from pegasus.errors import ParameterError
 from pegasus.scenario import CONTROLLERS, MODES, Scenario
+from pegasus.study._rows_io import number, write_rows_csv
 
 APPROACHES = ("start", "rest", "speed")
 """Valid approach names of the benchmark."""
@@ -233,7 +233,7 @@ def run_rebounds(
             rows += [{"approach": a, **r} for r in res.rows]
     finally:
         handle.close()
-    _write_joined(joined, rows)
+    write_rows_csv(joined, rows)
     fig_path = None
     if figure:
         fig_path = plot_rebounds(rows, out / "rebounds.png", g)
@@ -241,31 +241,8 @@ def run_rebounds(
     return ReboundBenchmark(joined, fig_path, rows, summary_rows(rows), failed)
 
 
-def _write_joined(path: Path, rows: list[dict[str, Any]]) -> None:
-    cols: list[str] = []
-    for r in rows:
-        cols += [k for k in r if k not in cols]
-    tmp = path.with_suffix(".csv.tmp")
-    with tmp.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols, restval="")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if v is None else v) for k, v in r.items()})
-    tmp.replace(path)
-
-
-def _num(x: Any) -> float | None:
-    if isinstance(x, bool) or x is None or x == "":
-        return None
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        return None
-    return v if math.isfinite(v) else None
-
-
 def _joint_error_deg(r: dict[str, Any]) -> float | None:
-    errs = [_num(v) for k, v in r.items() if k.startswith("joint_error_deg_")]
+    errs = [number(v) for k, v in r.items() if k.startswith("joint_error_deg_")]
     vals = [e for e in errs if e is not None]
     return max(vals) if vals else None
 
@@ -284,10 +261,10 @@ def summary_rows(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     out = []
     for (kind, mode), rs in groups.items():
         ok = [r for r in rs if r.get("status") == "ok"]
-        reb = [int(_num(r.get("rebounds")) or 0) for r in ok]
-        imp = [v for r in ok if (v := _num(r.get("impact_velocity_m_s"))) is not None]
-        pk = [v for r in ok if (v := _num(r.get("peak_force_N"))) is not None]
-        fe = [abs(v) for r in ok if (v := _num(r.get("force_error_N"))) is not None]
+        reb = [int(number(r.get("rebounds")) or 0) for r in ok]
+        imp = [v for r in ok if (v := number(r.get("impact_velocity_m_s"))) is not None]
+        pk = [v for r in ok if (v := number(r.get("peak_force_N"))) is not None]
+        fe = [abs(v) for r in ok if (v := number(r.get("force_error_N"))) is not None]
         je = [v for r in ok if (v := _joint_error_deg(r)) is not None]
         out.append({
             "controller": kind,
@@ -365,7 +342,7 @@ def plot_rebounds(rows: Sequence[dict[str, Any]], path: str | Path, grid: Reboun
                     if r.get("status") != "ok":
                         ax.text(xi, yi, "x", ha="center", va="center", fontsize=8)
                         continue
-                    n_reb = int(_num(r.get("rebounds")) or 0)
+                    n_reb = int(number(r.get("rebounds")) or 0)
                     img[yi, xi] = n_reb
                     ax.text(xi, yi, str(n_reb), ha="center", va="center", fontsize=7)
             ax.imshow(img, cmap=cmap, norm=norm, origin="lower", aspect="auto")

@@ -26,7 +26,6 @@ over the scenario's last ``metrics_window_s``, as in ``pegasus compare``.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import math
 from collections.abc import Sequence
@@ -36,6 +35,7 @@ from typing import Any
 
 from pegasus.errors import StudyError
 from pegasus.scenario import CONTROLLERS, MODES, Scenario
+from pegasus.study._rows_io import number, write_rows_csv
 
 OFFSET_KEY = "controller.model_wall_offset_m"
 SCALE_KEY = "controller.model_stiffness_scale"
@@ -240,7 +240,7 @@ def run_robustness(
             rows += [_joined_row(r) for r in read_table(table)]
     finally:
         handle.close()
-    _write_csv(joined, rows)
+    write_rows_csv(joined, rows)
     md = out / "robustness.md"
     md.write_text(summary_markdown(rows) + "\n\n" + full_markdown(rows) + "\n")
     failed = sum(r.get("status") != "ok" for r in rows)
@@ -248,43 +248,20 @@ def run_robustness(
 
 
 def _joined_row(r: dict[str, Any]) -> dict[str, Any]:
-    off = _num(r.get(OFFSET_KEY)) or 0.0
-    scale = _num(r.get(SCALE_KEY))
+    off = number(r.get(OFFSET_KEY)) or 0.0
+    scale = number(r.get(SCALE_KEY))
     scale = 1.0 if scale is None else scale
-    err, ref = _num(r.get("force_error_N")), _num(r.get("force_ref_N"))
+    err, ref = number(r.get("force_error_N")), number(r.get("force_ref_N"))
     pct = None if err is None or not ref else 100.0 * err / ref
     lead = {"case": case_label(off, scale), OFFSET_KEY: off, SCALE_KEY: scale,
             "force_error_pct": pct}
     return {**lead, **{k: v for k, v in r.items() if k not in lead}}
 
 
-def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    cols: list[str] = []
-    for r in rows:
-        cols += [k for k in r if k not in cols]
-    tmp = path.with_suffix(".csv.tmp")
-    with tmp.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols, restval="")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if v is None else v) for k, v in r.items()})
-    tmp.replace(path)
-
-
-def _num(x: Any) -> float | None:
-    if isinstance(x, bool) or x is None or x == "":
-        return None
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        return None
-    return v if math.isfinite(v) else None
-
-
 def within_target(row: dict[str, Any]) -> bool:
     """Whether a run ended within `TARGET_REL` (1 %) of F_d with no rebound."""
-    err, ref = _num(row.get("force_error_N")), _num(row.get("force_ref_N"))
-    reb = _num(row.get("rebounds"))
+    err, ref = number(row.get("force_error_N")), number(row.get("force_ref_N"))
+    reb = number(row.get("rebounds"))
     return (row.get("status") == "ok" and err is not None and ref is not None
             and abs(err) <= TARGET_REL * abs(ref) and reb == 0)
 
@@ -307,7 +284,7 @@ def _cases(rows: Sequence[dict[str, Any]]) -> list[str]:
 
 
 def _f(v: Any, spec: str) -> str:
-    x = _num(v)
+    x = number(v)
     return "-" if x is None else format(x, spec)
 
 
@@ -334,14 +311,14 @@ def summary_markdown(rows: Sequence[dict[str, Any]]) -> str:
             elif r.get("status") != "ok":
                 cells.append("fail")
             else:
-                reb = int(_num(r.get("rebounds")) or 0)
+                reb = int(number(r.get("rebounds")) or 0)
                 cells.append(_f(r.get("force_error_N"), "+.2f") + (f" ({reb} reb.)" if reb
                                                                    else ""))
         bad = [by_case[c] for c in wrong if c in by_case]
         ok = [r for r in bad if r.get("status") == "ok"]
-        peaks = [v for r in ok if (v := _num(r.get("peak_force_N"))) is not None]
-        errs = [abs(v) for r in ok if (v := _num(r.get("force_error_N"))) is not None]
-        n_reb = sum((_num(r.get("rebounds")) or 0) > 0 for r in ok)
+        peaks = [v for r in ok if (v := number(r.get("peak_force_N"))) is not None]
+        errs = [abs(v) for r in ok if (v := number(r.get("force_error_N"))) is not None]
+        n_reb = sum((number(r.get("rebounds")) or 0) > 0 for r in ok)
         lines.append(
             f"| {kind} | {mode} | {k:.0e} | " + " | ".join(cells)
             + f" | {sum(within_target(r) for r in bad)} | {n_reb} | "
