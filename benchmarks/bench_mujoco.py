@@ -162,7 +162,7 @@ def run_mujoco(dt: float, duration: float, glue: str = "scalar",
             vp = Tinv @ d.qvel if glue != "scalar" or j == 0 else None
             if j == 0:  # control sample: measure, compute, hold
                 zc = np.array([z0, z1, z2]) if glue == "scalar" else z.copy()
-                meas = Measurement(t, Tinv @ d.qpos, vp, zc, F, Ts)
+                meas = Measurement(t, Tinv @ d.qpos, vp, zc, F * wn, Ts)
                 if kk == 0:
                     ctrl.reset(meas)
                     ck = _SmcKernel.pack(ctrl) if controller == "compiled" else None

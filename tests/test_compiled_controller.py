@@ -36,7 +36,7 @@ def pd_law(p: Any, state: Any, sample: Any, tau: Any) -> None:
         v = sample.v[i] if p.full_state else (sample.q[i] - state[i]) / sample.sample_time
         tau[i] = p.kp[i] * (p.q_d[i] - sample.q[i]) - p.kd[i] * v
         state[i] = sample.q[i]
-    state[3] = sample.contact_force  # the last contact force the law read [N]
+    state[3] = -sample.measured_force[0]  # the last normal force read [N] (normal -x)
 
 
 class PythonPD(Controller):
@@ -89,7 +89,7 @@ def test_compiled_loop_equals_python_loop_and_python_controller(full: bool) -> N
 
 def test_reset_restores_the_initial_state_and_torque_is_the_same_function() -> None:
     ctrl = CompiledController(pd_law, _gains(False), n=3, state=np.concatenate([Q0, [0.0]]))
-    m = Measurement(0.0, Q0 + 0.01, np.zeros(3), np.zeros(3), 2.5, 1e-3)
+    m = Measurement(0.0, Q0 + 0.01, np.zeros(3), np.zeros(3), np.array([-2.5, 0.0, 0.0]), 1e-3)
     ctrl.reset(m)
     tau = ctrl.torque(m)
     np.testing.assert_allclose(tau, 60.0 * (SETUP.q_d - Q0 - 0.01)
@@ -118,7 +118,7 @@ def test_bad_params_and_law_are_typed_errors() -> None:
 
 
 def test_sample_fields_are_the_documented_ones() -> None:
-    assert Sample._fields == ("t", "q", "v", "z", "contact_force", "sample_time")
+    assert Sample._fields == ("t", "q", "v", "z", "measured_force", "sample_time")
 
 
 @pytest.mark.parametrize("robot_name", ["pegasus", "ur5"])
@@ -135,7 +135,7 @@ def test_pd_baseline_is_the_compiled_law_and_equals_pinocchio(robot_name: str) -
     ctrl = PDGravityController(robot, q_d, kp, kd, mode="full")
     for _ in range(10):
         q, v = rng.uniform(-2, 2, n), rng.uniform(-3, 3, n)
-        m = Measurement(0.0, q, v, np.zeros(n), 0.0, 1e-3)
+        m = Measurement(0.0, q, v, np.zeros(n), np.zeros(3), 1e-3)
         ctrl.reset(m)
         assert ctrl._kernel is not None
         tau = ctrl.torque(m)

@@ -205,6 +205,6 @@ def test_torque_still_validates_the_measurement(pegasus_robot, bad):
     ctrl = SlidingModeController(pegasus_robot, qd, GAINS, wall=WALL, friction=FRICTION,
                                  mode="output", attenuator=HinfObserver(syn, qd, 1e-3))
     z = np.zeros(3)
-    ctrl.reset(Measurement(0.0, Q0.copy(), z, z, 0.0, 1e-3))
+    ctrl.reset(Measurement(0.0, Q0.copy(), z, z, np.zeros(3), 1e-3))
     with pytest.raises(ShapeError):
-        ctrl.torque(Measurement(1e-3, np.array(bad, dtype=float), z, z, 0.0, 1e-3))
+        ctrl.torque(Measurement(1e-3, np.array(bad, dtype=float), z, z, np.zeros(3), 1e-3))

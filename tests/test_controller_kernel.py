@@ -86,7 +86,8 @@ def _replay(changes: dict, duration: float = 0.6):
     contact_samples = 0
     for j, i in enumerate(np.flatnonzero(res.is_sample)):
         m = Measurement(res.t[i], res.q[i].copy(), res.v[i].copy(),
-                        res.friction_state[i].copy(), float(res.contact_force[i]), 1e-3)
+                        res.friction_state[i].copy(),
+                        float(res.contact_force[i]) * setup.wall.n, 1e-3)
         if j == 0:
             py.reset(m)
             kc_obj.reset(m)

@@ -72,7 +72,7 @@ def _reference_rk4(robot, q0, duration, wall, friction, controller, rate, h):
             y[:n].copy(),
             y[n : 2 * n].copy(),
             y[2 * n :].copy(),
-            0.0,
+            np.zeros(3),
             1 / rate,
         )
         tau = controller(meas)

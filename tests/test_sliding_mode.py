@@ -15,7 +15,7 @@ from pegasus.scenario import build, paper_scenario
 
 def _meas(q, v, t=0.0, z=None):
     z = np.zeros(3) if z is None else z
-    return Measurement(t, np.asarray(q, float), np.asarray(v, float), z, 0.0, 1e-3)
+    return Measurement(t, np.asarray(q, float), np.asarray(v, float), z, np.zeros(3), 1e-3)
 
 
 def test_surface_starts_at_zero_and_integrates(pegasus_robot):

@@ -5,8 +5,8 @@ reference into the wall obeys
 
     M_a e'' + D_a e' + K_a e = F_d - F
 
-(F the measured contact force, `Sample.contact_force`: the plant's wall force, an ideal sensor
-for now), integrated at the control rate by semi-implicit Euler (e' += e'' Ts, e += e' Ts).
+(F the measured normal force: `Sample.measured_force` projected on the model normal n),
+integrated at the control rate by semi-implicit Euler (e' += e'' Ts, e += e' Ts).
 The reference x_r = x_0 - e n starts at the tip's normal coordinate at the first sample
 (x_0: the tangential part of x_d, the tip at q_d, and the normal coordinate of the initial
 tip), so out of contact the reference walks toward the wall at the speed F_d / D_a that the
@@ -78,7 +78,10 @@ def _admittance_law(p: Any, state: Any, sample: Any, tau: Any) -> None:
     h = sample.sample_time
     e = state[2 * n]
     de = state[2 * n + 1]
-    dde = (p.force_ref - sample.contact_force - p.damping * de - p.stiffness * e) / p.mass
+    F = 0.0
+    for m in range(3):
+        F += sample.measured_force[m] * p.normal[m]
+    dde = (p.force_ref - F - p.damping * de - p.stiffness * e) / p.mass
     de += dde * h
     e += de * h
     state[2 * n] = e

@@ -27,8 +27,9 @@ class Measurement:
         q: measured joint positions q + w0 [rad], shape (n,).
         v: true joint velocities [rad/s], shape (n,) (full-state mode only).
         friction_state: true Dahl state [N m], shape (n,) (full-state mode only).
-        contact_force: force read by the load cell [N] (logged; the paper's law does not
-            use it).
+        measured_force: contact force at the tip read by the force sensor [N], shape (3,),
+            world axes (the force the wall exerts on the tip; the paper's law does not use
+            it).
         sample_time: control period Ts [s].
     """
 
@@ -36,7 +37,7 @@ class Measurement:
     q: FloatArray
     v: FloatArray
     friction_state: FloatArray
-    contact_force: float
+    measured_force: FloatArray
     sample_time: float
 
 

@@ -7,7 +7,7 @@ A compiled law is a function ``law(params, state, sample, tau) -> None``:
 * ``state``: its state, a float64 array the law advances in place (length 0 if it has none);
 * ``sample``: what the controller reads at sample k, a `Sample` (below): the time, the
   measured positions and, for full-state laws, the true velocity and Dahl state, and the
-  contact force at the sample;
+  measured contact force at the tip (world axes);
 * ``tau``: the torque (n,) [N m] it writes, held by the simulator over the sample period.
 
 `CompiledController` wraps such a law into a `pegasus.control.base.Controller`. With the
@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pegasus.control.base import Controller, Measurement
-from pegasus.errors import ParameterError
+from pegasus.errors import ParameterError, ShapeError
 
 FloatArray = NDArray[np.float64]
 
@@ -58,8 +58,10 @@ class Sample(NamedTuple):
         q: measured joint positions q + w0 [rad], shape (n,).
         v: true joint velocities [rad/s], shape (n,): a full-state law's input only.
         z: true Dahl friction state [N m], shape (n,): a full-state law's input only.
-        contact_force: the contact force at the sample [N] (the plant's wall force, what a
-            force sensor would read; 0 out of contact).
+        measured_force: the measured contact force at the tip [N], shape (3,), world axes:
+            the force the wall exerts on the tip (along the real wall's outward normal in
+            contact, 0 out of contact), as the run's force sensor reads it. Project it on
+            your model's wall normal for the normal force.
         sample_time: the control period Ts [s].
     """
 
@@ -67,7 +69,7 @@ class Sample(NamedTuple):
     q: FloatArray
     v: FloatArray
     z: FloatArray
-    contact_force: float
+    measured_force: FloatArray
     sample_time: float
 
 
@@ -115,7 +117,8 @@ def sample_of(m: Measurement) -> Sample:
     """The `Sample` of a Python `Measurement` (float64 arrays, as the compiled loop gives).
 
     A v or friction_state that is not an array like q (an output-feedback measurement may
-    leave them out) is given as zeros: an output-feedback law must not read them.
+    leave them out) is given as zeros: an output-feedback law must not read them. A
+    measured_force that is not of shape (3,) is a `ShapeError`.
     """
     q = np.ascontiguousarray(m.q, dtype=float)
 
@@ -124,8 +127,13 @@ def sample_of(m: Measurement) -> Sample:
             return np.zeros_like(q)
         return np.ascontiguousarray(x, dtype=float)
 
-    return Sample(float(m.t), q, like_q(m.v), like_q(m.friction_state),
-                  float(m.contact_force), float(m.sample_time))
+    f = np.ascontiguousarray(m.measured_force, dtype=float)
+    if f.shape != (3,):
+        raise ShapeError(
+            f"measurement.measured_force must have shape (3,) (world axes, N), got {f.shape}"
+        )
+    return Sample(float(m.t), q, like_q(m.v), like_q(m.friction_state), f,
+                  float(m.sample_time))
 
 
 def _as_compiled(law: Any) -> Any:

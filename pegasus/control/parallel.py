@@ -2,8 +2,8 @@
 
     tau = G(q) + J^T (K_p (x_d - x) - D xdot - (F_d + k_f e_F + k_i integral(e_F)) n)
 
-with e_F = F_d - F the force error [N] (F the measured contact force, `Sample.contact_force`:
-the plant's wall force, an ideal sensor for now), x_d the tip at q_d, n the wall normal of
+with e_F = F_d - F the force error [N] (F = `Sample.measured_force` . n, the measured force along
+the model normal), x_d the tip at q_d, n the wall normal of
 the controller's model, K_p [N/m], D [N s/m] isotropic. The force integral dominates the
 position loop along n: at any equilibrium in contact e_F = 0 exactly, whatever the wall's
 position or stiffness error (the position loop only moves where that equilibrium is).
@@ -68,7 +68,9 @@ def _parallel_law(p: Any, state: Any, sample: Any, tau: Any) -> None:
     _task_terms(p.plant, q, p.qu, p.zero, p.hu, p.tip, p.Ju, p.J, p.g)
     _velocity(p.output_mode, p.bandwidth, sample.sample_time, q, sample.v, state,
               p.v)
-    F = sample.contact_force
+    F = 0.0
+    for m in range(3):
+        F += sample.measured_force[m] * p.normal[m]
     ef = p.force_ref - F
     if F > 0.0:
         state[2 * n] += ef * sample.sample_time

@@ -329,7 +329,7 @@ def _k_samples(lp: Any, ls: Any, tele: Any, P: Any, y: Any, f0: Any, sinfo: Any,
                tau: Any, qm: Any, t0: float, Ts: float, k: int, n_samples: int, t_end: float,
                h: float, h_max: float, rtol: float, atol: float, max_speed: float,
                in_contact: bool, max_gap: float, ctr: Any, max_evals: int, ws: Any,
-               max_steps: int, noise: Any, has_noise: bool, out_t: Any, out_y: Any,
+               max_steps: int, noise: Any, has_noise: bool, f_meas: Any, out_t: Any, out_y: Any,
                out_tau: Any, out_info: Any, out_tele: Any) -> Any:
     """Control samples k, k+1, ... of the closed loop with a compiled law, in one call.
 
@@ -338,7 +338,8 @@ def _k_samples(lp: Any, ls: Any, tele: Any, P: Any, y: Any, f0: Any, sinfo: Any,
     the array it leaves its telemetry in (length 0: none). ``_law`` is a global of this
     function: the paper's `_k_smc` here (so that this loop is cached on disk like every
     kernel), a user's law in the copy `samples_loop` makes. Per sample the same sequence
-    as the Python loop of `simulate`: measure (q + w0 from ``noise[k]``), the law into
+    as the Python loop of `simulate`: measure (q + w0 from ``noise[k]``, the contact force
+    into ``f_meas`` (3,)), the law into
     ``tau``, a record row (t, y, tau, sample info, telemetry) into the ``out_*`` arrays,
     then the interval (`_k_interval`: the right-hand side at the sample, `_k_advance`,
     the sample information at its end). It returns to Python, which does the rest, when an
@@ -362,7 +363,9 @@ def _k_samples(lp: Any, ls: Any, tele: Any, P: Any, y: Any, f0: Any, sinfo: Any,
             t = t_end
         for i in range(n):
             qm[i] = y[i] + noise[k, i] if has_noise else y[i]
-        _law(lp, ls, Sample(t, qm, y[n : 2 * n], y[2 * n : 3 * n], sinfo[1], Ts), tau)
+        for m in range(3):
+            f_meas[m] = sinfo[1] * P.wall_normal[m] if P.has_wall else 0.0
+        _law(lp, ls, Sample(t, qm, y[n : 2 * n], y[2 * n : 3 * n], f_meas, Ts), tau)
         for i in range(n):
             if not math.isfinite(tau[i]):
                 return _ST_TORQUE, k, t, h, 0.0, h, max_gap, t, rows

@@ -123,6 +123,7 @@ class _Run:
 
         self.ck: _LawKernel | None = None  # the controller as a compiled law (the loop's door)
         self.noise = np.zeros((1, n))  # w0 at every sample, and the record blocks (_k_samples)
+        self.f_meas = np.zeros(3)  # the measured contact force the compiled loop gives a law
         self.out: tuple[FloatArray, ...] | None = None
         n_state = 3 * n
         self.ctr = np.zeros(4, dtype=np.int64)  # compiled: steps, rejected, reversals, rhs
@@ -173,8 +174,9 @@ class _Run:
             _, F_now, _ = plant.contact(q, v)
         else:
             F_now = float(self.sinfo[1])
+        f_meas = F_now * plant.wn if plant.wall is not None else np.zeros(3)
         if k == 0:
-            ctrl.reset(Measurement(t, q_meas, v.copy(), z.copy(), F_now, self.Ts))
+            ctrl.reset(Measurement(t, q_meas, v.copy(), z.copy(), f_meas, self.Ts))
             if self.kern is not None and opts.compiled_controller:
                 self.ck = _LawKernel.of(ctrl)
             self.info["controller"] = "compiled" if self.ck is not None else "python"
@@ -184,10 +186,10 @@ class _Run:
                     self.ck.tele.shape[0],
                 )
         if self.ck is not None:
-            self.ck.step(Sample(t, q_meas, v.copy(), z.copy(), F_now, self.Ts))
+            self.ck.step(Sample(t, q_meas, v.copy(), z.copy(), f_meas, self.Ts))
             tau_new = self.ck.u
         else:
-            raw = ctrl.torque(Measurement(t, q_meas, v.copy(), z.copy(), F_now, self.Ts))
+            raw = ctrl.torque(Measurement(t, q_meas, v.copy(), z.copy(), f_meas, self.Ts))
             tau_new = np.asarray(raw, dtype=float)
             if tau_new.shape != (n,):
                 raise ShapeError(
@@ -366,7 +368,7 @@ class _Run:
                 ck.qm, self.t0, self.Ts, k_at, self.n_samples, self.t_end, self.h, self.h_max,
                 opts.rtol, opts.atol, opts.max_speed, self.in_contact,
                 self.max_gap_since_release, self.ctr, self._max_evals_left(), self.ws,
-                self.slice_steps, self.noise, self.sensor_noise is not None, *out,
+                self.slice_steps, self.noise, self.sensor_noise is not None, self.f_meas, *out,
             )
             if not self.in_contact:
                 self.max_gap_since_release = mg
