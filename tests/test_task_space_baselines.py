@@ -99,7 +99,7 @@ def test_admittance_virtual_dynamics_and_zero_force_error(slider: RobotModel) ->
     ctrl = AdmittanceController(slider, [X_WALL], NORMAL, mass=Ma, damping=Da, stiffness=Ka,
                                 force_ref=F_D, inner_stiffness=1e3, inner_damping=10.0)
     ts, F = 1e-4, 5.0
-    m = Measurement(0.0, np.array([0.0]), np.zeros(1), np.zeros(1), F * np.asarray(NORMAL, float), ts)
+    m = Measurement(0.0, np.array([0.0]), np.zeros(1), np.zeros(1), F * NORMAL, ts)
     ctrl.reset(m)
     for _ in range(5000):
         ctrl.torque(m)
