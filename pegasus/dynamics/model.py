@@ -32,19 +32,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from pegasus.dynamics.continuous import ConfigurationMap, is_continuous, unsupported_joints
 from pegasus.dynamics.coordinates import CoordinateMap
-from pegasus.dynamics.joint_locking import (
-    floating_joints,
-    joints_to_lock,
-    resolve_frame,
-)
+from pegasus.dynamics.joint_locking import floating_joints, resolve_frame
 from pegasus.dynamics.model_checks import check_dynamics, check_inertias
-from pegasus.dynamics.urdf_check import warn_findings
-from pegasus.dynamics.urdf_load import _lock, _lock_with_geometry, _parse_urdf
+from pegasus.dynamics.model_sources import load_example_robot, load_urdf
 from pegasus.dynamics.vectors import _strict_lower, as_vector
 from pegasus.errors import (
     FloatingBase,
     ModelError,
-    ModelFileNotFound,
     ParameterError,
 )
 
@@ -185,27 +179,16 @@ class RobotModel:
             ModelError: the file cannot be used (`FloatingBase`, mimic joints, ...).
             FrameNotFound: no such tip frame (`AmbiguousFrame`: several).
         """
-        p = Path(path)
-        if not p.is_file():
-            raise ModelFileNotFound(
-                f"URDF file {str(p)!r} does not exist; pass the path of a .urdf file"
-            )
-        try:
-            text = p.read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ModelError(f"cannot read URDF {str(p)!r}: {exc}") from None
-        model = _parse_urdf(text, str(p))
-        locked = joints_to_lock(model, tip_frame, locked_joints, lock_grippers=lock_grippers,
-                                fixed_base=fixed_base, robot=name or model.name)
-        warn_findings(text, p, package_dirs, locked)
-        model = _lock(model, locked)
+        model, locked = load_urdf(path, tip_frame, package_dirs=package_dirs,
+                                  locked_joints=locked_joints, lock_grippers=lock_grippers,
+                                  fixed_base=fixed_base, name=name)
         robot = cls(
             model,
             tip_frame,
             coordinates=coordinates,
             name=name,
             gravity=gravity,
-            urdf_path=str(p),
+            urdf_path=str(Path(path)),
             package_dirs=package_dirs,
         )
         robot.locked_joints, robot.fixed_base = tuple(locked), bool(fixed_base)
@@ -228,28 +211,9 @@ class RobotModel:
         `from_urdf`: gripper joints are locked by default (with a `ModelWarning`), and a
         floating-base robot (solo12, talos, ...) needs ``fixed_base=True``.
         """
-        try:
-            import example_robot_data as erd
-        except ImportError:  # pragma: no cover - a runtime dependency
-            from pegasus.errors import OptionalDependencyMissing
-
-            raise OptionalDependencyMissing(
-                "example-robot-data is not installed: pip install example-robot-data-loaders"
-            ) from None
-        try:
-            wrapper = erd.load(name)
-        except (ValueError, KeyError, ImportError, RuntimeError, AttributeError):
-            known = sorted(getattr(erd.robots_loader, "ROBOTS", {}).keys())
-            raise ModelError(
-                f"example-robot-data has no robot {name!r}; known robots: {', '.join(known)}"
-            ) from None
-        model = wrapper.model
-        visual = wrapper.visual_model
-        collision = wrapper.collision_model
-        locked = joints_to_lock(model, tip_frame, locked_joints, lock_grippers=lock_grippers,
-                                fixed_base=fixed_base, robot=name)
-        if locked:
-            model, visual, collision = _lock_with_geometry(model, locked, visual, collision)
+        model, visual, collision, locked = load_example_robot(
+            name, tip_frame, locked_joints=locked_joints, lock_grippers=lock_grippers,
+            fixed_base=fixed_base)
         robot = cls(
             model,
             tip_frame,
