@@ -87,7 +87,8 @@ def install() -> None:
 def kernel_files() -> tuple[Path, ...]:
     """The files the compiled kernels are split over (one cache stamp covers them all)."""
     folder = _PACKAGE / "integration"
-    return tuple(sorted(p.resolve() for p in folder.glob("kernels*.py")))
+    files = [*folder.glob("kernels*.py"), folder / "layouts.py"]  # layouts: their constants
+    return tuple(sorted(p.resolve() for p in files))
 
 
 def kernel_folder() -> Path:

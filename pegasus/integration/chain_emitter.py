@@ -16,6 +16,20 @@ from typing import Any
 
 import numpy as np
 
+from pegasus.integration.layouts import (
+    FLAG_TIP_JOINT,
+    FORCE,
+    GAP,
+    GRAVITY,
+    MODE,
+    MODE_SAMPLE_INFO,
+    TIP,
+    WALL_DAMPING,
+    WALL_NORMAL,
+    WALL_POINT,
+    WALL_STIFFNESS,
+)
+
 __all__ = [
     "chain_source",
 ]
@@ -181,14 +195,17 @@ class _Chain:
     supports_tip: list[bool]  # the joints between the base and the tip
 
     @classmethod
-    def unpack(cls, P: tuple[Any, ...]) -> _Chain:
-        ji = P[0]
+    def unpack(cls, P: Any) -> _Chain:
+        """From the plant's packed arrays (`PlantArrays` or `ChainModel`, read by name)."""
+        ji = P.joints
         return cls(
             parent=[int(j) for j in ji[:, 0]],
             revolute=[int(k) == 0 for k in ji[:, 1]],
-            axis=P[1], inertia=P[6], placement_R=P[11], placement_p=P[12],
-            gravity=P[4][0:3], tip_joint=int(P[2][0]), tip_offset=P[3],
-            supports_tip=[bool(x) for x in P[5]],
+            axis=P.axis, inertia=P.inertia, placement_R=P.placement_R,
+            placement_p=P.placement_p,
+            gravity=P.chain_constants[GRAVITY : GRAVITY + 3],
+            tip_joint=int(P.packed_flags[FLAG_TIP_JOINT]), tip_offset=P.tip_offset,
+            supports_tip=[bool(x) for x in P.supports_tip],
         )
 
     @property
@@ -251,9 +268,10 @@ def _emit_contact(e: _Emitter, ch: _Chain, kin: _Kinematics) -> None:
     Then the sample information, and a return when only the kinematics are asked for.
     """
     n, L, tip = ch.n, e.lines, kin.tip
-    L.append("nx, ny, nz = mf[3], mf[4], mf[5]")
-    L.append(f"g = nx * ({tip[0]} - mf[6]) + ny * ({tip[1]} - mf[7]) "
-             f"+ nz * ({tip[2]} - mf[8])")
+    nrm, pt = WALL_NORMAL, WALL_POINT  # the layout of mf (`pegasus.integration.layouts`)
+    L.append(f"nx, ny, nz = mf[{nrm}], mf[{nrm + 1}], mf[{nrm + 2}]")
+    L.append(f"g = nx * ({tip[0]} - mf[{pt}]) + ny * ({tip[1]} - mf[{pt + 1}]) "
+             f"+ nz * ({tip[2]} - mf[{pt + 2}])")
     L.append("F = 0.0")
     for j in range(n):
         L.append(f"fc{j} = 0.0")
@@ -275,7 +293,7 @@ def _emit_contact(e: _Emitter, ch: _Chain, kin: _Kinematics) -> None:
             J[m][j] = col[m]
     jv = [body.dot(J[m], [f"v[{j}]" for j in range(n)]) for m in range(3)]
     body.lines.append(f"rate = nx * {jv[0]} + ny * {jv[1]} + nz * {jv[2]}")
-    body.lines.append("F = -mf[9] * g - mf[10] * rate")
+    body.lines.append(f"F = -mf[{WALL_STIFFNESS}] * g - mf[{WALL_DAMPING}] * rate")
     body.lines.append("if F > 0.0:")
     for j in range(n):
         if ch.supports_tip[j]:
@@ -284,11 +302,11 @@ def _emit_contact(e: _Emitter, ch: _Chain, kin: _Kinematics) -> None:
     body.lines.append("    F = 0.0")
     L.extend("    " + ln for ln in body.lines)
     e.k = body.k
-    L.append("info[0] = g")
-    L.append("info[1] = F")
+    L.append(f"info[{GAP}] = g")
+    L.append(f"info[{FORCE}] = F")
     for m in range(3):
-        L.append(f"info[{2 + m}] = {tip[m]}")
-    L.append("if mode[0] == 0.0:")
+        L.append(f"info[{TIP + m}] = {tip[m]}")
+    L.append(f"if mode[{MODE}] == {MODE_SAMPLE_INFO}:")
     L.append("    return")
 
 

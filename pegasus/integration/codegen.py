@@ -8,7 +8,8 @@ What: `chain_dynamics(P)` returns a numba ``cfunc`` of signature
 
 * q, v, tau (n,): joint positions [rad or m], velocities, torques [N m or N] (the torque that
   drives the joints before the wall: motors, friction and disturbances);
-* mf (11,): the packed model parameters (P[4]): gravity, wall normal, point on the wall [m],
+* mf (11,): the packed model parameters (P.chain_constants, layout in
+  `pegasus.integration.layouts`): gravity, wall normal, point on the wall [m],
   stiffness k [N/m], damping c [N s/m]; without a wall the normal is zero, so the gap is 0
   and there is no force;
 * mode (1,): 1 for the dynamics, 0 for the kinematics only (``a`` untouched);
@@ -62,6 +63,7 @@ import numpy as np
 from pegasus import _safe_io
 from pegasus.errors import CacheWarning
 from pegasus.integration.chain_emitter import chain_source
+from pegasus.integration.layouts import FLAG_TIP_JOINT, GRAVITY
 
 __all__ = [
     "cache_dir",
@@ -166,10 +168,12 @@ def _compile(src: str, key: str, path: Path | None) -> Any:
     return fn
 
 
-def _model_key(P: tuple[Any, ...]) -> bytes:
+def _model_key(P: Any) -> bytes:
     """A digest of every model constant the generated source depends on (shapes included)."""
     h = hashlib.sha256()
-    for a in (P[0], P[1], P[6], P[11], P[12], P[2][0:1], P[3], P[5], P[4][0:3]):
+    for a in (P.joints, P.axis, P.inertia, P.placement_R, P.placement_p,
+              P.packed_flags[FLAG_TIP_JOINT : FLAG_TIP_JOINT + 1], P.tip_offset,
+              P.supports_tip, P.chain_constants[GRAVITY : GRAVITY + 3]):
         arr = np.ascontiguousarray(a)
         h.update(f"{arr.dtype.str}{arr.shape}".encode())
         h.update(arr.tobytes())

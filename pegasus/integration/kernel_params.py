@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pegasus.integration import codegen, kernels
+from pegasus.integration import layouts as L
 from pegasus.integration.plant import _Plant, _sinusoid_params
 
 logger = logging.getLogger(__name__)
@@ -30,6 +31,23 @@ _SIMPLE_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)
 
 
 IntArray = NDArray[np.int64]
+
+
+class ChainModel(NamedTuple):
+    """The chain's constants the code generator reads (`pegasus.integration.codegen`).
+
+    The fields of the same names in `PlantArrays` (which the generator also accepts).
+    """
+
+    joints: IntArray
+    axis: FloatArray
+    packed_flags: IntArray
+    tip_offset: FloatArray
+    chain_constants: FloatArray
+    supports_tip: Any
+    inertia: FloatArray
+    placement_R: FloatArray
+    placement_p: FloatArray
 
 
 class PlantArrays(NamedTuple):
@@ -186,25 +204,21 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> PlantArrays | None
     w2 = _sinusoid_params(plant.w2, n)
     if w1 is None or w2 is None:
         return None
-    mf = np.zeros(11)
-    mf[0:3] = model.gravity.linear
+    mf = np.zeros(L.CHAIN_CONSTANTS_SIZE)
+    mf[L.GRAVITY : L.GRAVITY + 3] = model.gravity.linear
     if plant.wall is not None:
-        mf[3:6] = plant.wn
-        mf[6:9] = plant.wp
-        mf[9] = plant.k
-        mf[10] = plant.c
-    mi = np.array(
-        [
-            fj,
-            plant.wall is not None,
-            generated,
-            plant.friction is not None,
-            plant.w1 is not None,
-            plant.w2 is not None,
-            plant.identity,
-        ],
-        dtype=np.int64,
-    )
+        mf[L.WALL_NORMAL : L.WALL_NORMAL + 3] = plant.wn
+        mf[L.WALL_POINT : L.WALL_POINT + 3] = plant.wp
+        mf[L.WALL_STIFFNESS] = plant.k
+        mf[L.WALL_DAMPING] = plant.c
+    mi = np.zeros(L.N_FLAGS, dtype=np.int64)
+    mi[L.FLAG_TIP_JOINT] = fj
+    mi[L.FLAG_HAS_WALL] = plant.wall is not None
+    mi[L.FLAG_GENERATED] = generated
+    mi[L.FLAG_HAS_FRICTION] = plant.friction is not None
+    mi[L.FLAG_HAS_W1] = plant.w1 is not None
+    mi[L.FLAG_HAS_W2] = plant.w2 is not None
+    mi[L.FLAG_IDENTITY] = plant.identity
     Tm = np.array([plant.T, plant.T_inv, plant.T_inv_T], dtype=float)
     frc = np.zeros((3, n))
     if plant.friction is not None:
@@ -214,10 +228,12 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> PlantArrays | None
         return None
     address = 0
     if generated:
-        # the code generator reads the packed model (P[0:13]); its scratch is not used
-        packed = (ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP)
+        # the code generator reads the chain's constants by name
+        chain = ChainModel(joints=ji, axis=jA, packed_flags=mi, tip_offset=fp,
+                           chain_constants=mf, supports_tip=anc, inertia=inert,
+                           placement_R=jR, placement_p=jP)
         try:
-            address = int(codegen.chain_dynamics(packed).address)
+            address = int(codegen.chain_dynamics(chain).address)
         except Exception as exc:  # noqa: BLE001 - any failure: the generic kernels still work
             logger.warning(
                 "generated chain dynamics unavailable (%s: %s); using the generic kernels "
@@ -225,7 +241,7 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> PlantArrays | None
                 "IntegratorOptions(generated_dynamics=False) to silence this)",
                 type(exc).__name__, exc,
             )
-            mi[2] = 0
+            mi[L.FLAG_GENERATED] = 0
     has_wall = plant.wall is not None
     has_friction = plant.friction is not None
 
@@ -235,11 +251,13 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> PlantArrays | None
     return PlantArrays(
         ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP,
         parent=ji[:, 0].copy(), prismatic=ji[:, 1] == 1, tip_joint=fj,
-        has_wall=has_wall, generated=bool(mi[2]), has_friction=has_friction,
+        has_wall=has_wall, generated=bool(mi[L.FLAG_GENERATED]), has_friction=has_friction,
         has_w1=plant.w1 is not None, has_w2=plant.w2 is not None,
         identity=bool(plant.identity),
-        gravity=mf[0:3].copy(), wall_normal=mf[3:6].copy(), wall_point=mf[6:9].copy(),
-        wall_stiffness=float(mf[9]), wall_damping=float(mf[10]),
+        gravity=mf[L.GRAVITY : L.GRAVITY + 3].copy(),
+        wall_normal=mf[L.WALL_NORMAL : L.WALL_NORMAL + 3].copy(),
+        wall_point=mf[L.WALL_POINT : L.WALL_POINT + 3].copy(),
+        wall_stiffness=float(mf[L.WALL_STIFFNESS]), wall_damping=float(mf[L.WALL_DAMPING]),
         T=Tm[0].copy(), T_inv=Tm[1].copy(), T_inv_T=Tm[2].copy(),
         sigma0=frc[0].copy(), sigma1=frc[1].copy(), sigma1_fc=frc[2].copy(),
         w1_amplitude=w1[0].copy(), w1_omega=w1[1].copy(), w1_phase=w1[2].copy(),
@@ -254,6 +272,6 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> PlantArrays | None
         aba_U=z(n, 6), motion_subspace=z(n, 6), body_acc=z(n, 6), body_force=z(n, 6),
         t3=z(3), tip=z(3), w3=z(3), r3=z(3), v6=z(6), h6=z(6), pa6=z(6), ai6=z(6), a0=z(6),
         rot=z(3, 3), Ia6=z(6, 6), tip_jacobian=z(3, n), body_inertia=z(n, 6, 6),
-        sample_info=z(5), stage_state=z(3 * n), congruence_scratch=z(6, 3, 3),
+        sample_info=z(L.SAMPLE_INFO_SIZE), stage_state=z(3 * n), congruence_scratch=z(6, 3, 3),
         chain_mode=z(1),
     )

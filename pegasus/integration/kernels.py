@@ -69,6 +69,19 @@ from pegasus.integration.kernels_spatial import (  # noqa: F401
     _mtv_into,
     _mv_into,
 )
+from pegasus.integration.layouts import (
+    FORCE,
+    GAP,
+    MODE,
+    MODE_DYNAMICS,
+    MODE_SAMPLE_INFO,
+    REJECTED_STEPS,
+    RHS_EVALUATIONS,
+    SAMPLE_INFO_SIZE,
+    STEPS,
+    TIP,
+    VELOCITY_REVERSALS,
+)
 from pegasus.integration.tableau import _B, _C, _DP_A, _E
 
 _ST_DONE, _ST_CROSS, _ST_UNDERFLOW, _ST_NONFINITE, _ST_SPEED, _ST_BUDGET = 0, 1, 2, 3, 4, 5
@@ -110,7 +123,7 @@ def _k_rhs(P: Any, t: float, y: Any, tau: Any, out: Any) -> None:
     if P.generated:
         # the chain's generated kinematics, contact and ABA (`pegasus.integration.codegen`)
         mode = P.chain_mode
-        mode[0] = 1.0
+        mode[MODE] = MODE_DYNAMICS
         _call_chain(P.chain_address, qu, vu, tauu, P.chain_constants, mode, au,
                     P.sample_info)  # info: scratch here
     else:
@@ -129,7 +142,7 @@ def _k_rhs(P: Any, t: float, y: Any, tau: Any, out: Any) -> None:
 
 
 def _k_sample_info(P: Any, y: Any, out: Any) -> None:
-    """[gap, force, tip_x, tip_y, tip_z] at the state y."""
+    """The sample information at the state y into out (`pegasus.integration.layouts`)."""
     qu, vu, tc = P.q_urdf, P.v_urdf, P.tau_contact
     n = qu.shape[0]
     if P.identity:
@@ -141,23 +154,23 @@ def _k_sample_info(P: Any, y: Any, out: Any) -> None:
         _mv_into(P.T, y[n : 2 * n], vu)
     if P.generated:
         mode = P.chain_mode
-        mode[0] = 0.0
+        mode[MODE] = MODE_SAMPLE_INFO
         _call_chain(P.chain_address, qu, vu, tc, P.chain_constants, mode, P.a_urdf, out)
-        g, F = out[0], out[1]
+        g, F = out[GAP], out[FORCE]
     else:
         _k_fk(P, qu)
         for m in range(n):
             tc[m] = 0.0
         g, F = _k_contact_u(P, qu, vu, tc)
-        _k_tip(P, out[2:5])
-    out[0] = g if P.has_wall else math.inf
-    out[1] = F if P.has_wall else 0.0
+        _k_tip(P, out[TIP : TIP + 3])
+    out[GAP] = g if P.has_wall else math.inf
+    out[FORCE] = F if P.has_wall else 0.0
 
 
 def _k_gap(P: Any, y: Any) -> float:
     info = P.sample_info
     _k_sample_info(P, y, info)
-    return float(info[0])
+    return float(info[GAP])
 
 
 def _k_dp(P: Any, t: float, y: Any, f0: Any, h: float, tau: Any, rtol: float, atol: float,
@@ -247,11 +260,12 @@ def _k_advance(P: Any, t: float, y: Any, f0: Any, h: float, h_max: float, t_next
     y and f0 are updated in place. Returns (status, t, h, g_end, h_step, max_gap, bad):
     for _ST_CROSS, y/f0 are the state at the start of the crossing step of length h_step
     whose end has gap g_end; for a failure, bad is the time of the offending state.
-    ctr = [steps, rejected, reversals, evaluations].
+    ctr: the step counters (`pegasus.integration.layouts`: STEPS, ...), advanced here;
+    ws: the step's scratch, a `StepWorkspace`.
     """
     n = y.shape[0] // 3
     has_wall, has_friction = P.has_wall, P.has_friction
-    ynew, fnew, K = ws[0], ws[1], ws[2]
+    ynew, fnew, K = ws.y_new, ws.f_new, ws.stages
     retrying = False
     h_resume = h
     steps = 0
@@ -263,19 +277,19 @@ def _k_advance(P: Any, t: float, y: Any, f0: Any, h: float, h_max: float, t_next
         if t_next - t - h < 1e-14:
             h = t_next - t
         err = _k_dp(P, t, y, f0, h, tau, rtol, atol, ynew, fnew, K)
-        ctr[0] += 1
-        ctr[3] += 6
+        ctr[STEPS] += 1
+        ctr[RHS_EVALUATIONS] += 6
         if not math.isfinite(err):
             err = 1e10
         if err > 1.0:
-            ctr[1] += 1
+            ctr[REJECTED_STEPS] += 1
             if has_friction and not retrying:
                 hk = _k_reversal(y, ynew, f0, fnew, h, n)
                 if hk > 0.0:
                     h_resume = h - hk
                     h = hk
                     retrying = True
-                    ctr[2] += 1
+                    ctr[VELOCITY_REVERSALS] += 1
                     continue
             retrying = False
             h *= max(0.2, 0.9 * err**-0.2)
@@ -317,12 +331,13 @@ def _k_interval(P: Any, t: float, y: Any, f0: Any, h: float, h_max: float, t_nex
     information at the interval's end into sinfo. Returns what `_k_advance` returns.
     """
     _k_rhs(P, t, y, tau, f0)
-    ctr[3] += 1
-    res = _k_advance(P, t, y, f0, h, h_max, t_next, tau, rtol, atol, max_speed, in_contact,
-                     max_gap, ctr, max_evals, ws, max_steps)
-    if res[0] == _ST_DONE:
+    ctr[RHS_EVALUATIONS] += 1
+    status, t_end, h_end, g_end, h_step, mg, t_bad = _k_advance(
+        P, t, y, f0, h, h_max, t_next, tau, rtol, atol, max_speed, in_contact, max_gap, ctr,
+        max_evals, ws, max_steps)
+    if status == _ST_DONE:
         _k_sample_info(P, y, sinfo)
-    return res
+    return status, t_end, h_end, g_end, h_step, mg, t_bad
 
 
 def _k_samples(lp: Any, ls: Any, tele: Any, P: Any, y: Any, f0: Any, sinfo: Any,
@@ -353,10 +368,10 @@ def _k_samples(lp: Any, ls: Any, tele: Any, P: Any, y: Any, f0: Any, sinfo: Any,
     n = y.shape[0] // 3
     rows = 0
     cap = out_t.shape[0]
-    steps0 = ctr[0]
+    steps0 = ctr[STEPS]
     t = t0
     while k <= n_samples:
-        if rows >= cap or (max_steps >= 0 and ctr[0] - steps0 >= max_steps):
+        if rows >= cap or (max_steps >= 0 and ctr[STEPS] - steps0 >= max_steps):
             return _ST_PAUSE, k, t, h, 0.0, h, max_gap, t, rows
         t = t0 + k * Ts
         if k == n_samples and t_end - t < 1e-12:
@@ -364,7 +379,7 @@ def _k_samples(lp: Any, ls: Any, tele: Any, P: Any, y: Any, f0: Any, sinfo: Any,
         for i in range(n):
             qm[i] = y[i] + noise[k, i] if has_noise else y[i]
         for m in range(3):
-            f_meas[m] = sinfo[1] * P.wall_normal[m] if P.has_wall else 0.0
+            f_meas[m] = sinfo[FORCE] * P.wall_normal[m] if P.has_wall else 0.0
         _law(lp, ls, Sample(t, qm, y[n : 2 * n], y[2 * n : 3 * n], f_meas, Ts), tau)
         for i in range(n):
             if not math.isfinite(tau[i]):
@@ -374,7 +389,7 @@ def _k_samples(lp: Any, ls: Any, tele: Any, P: Any, y: Any, f0: Any, sinfo: Any,
             out_y[rows, m] = y[m]
         for i in range(n):
             out_tau[rows, i] = tau[i]
-        for m in range(5):
+        for m in range(SAMPLE_INFO_SIZE):
             out_info[rows, m] = sinfo[m]
         for m in range(tele.shape[0]):
             out_tele[rows, m] = tele[m]
@@ -405,7 +420,7 @@ def _k_check(y: Any, n: int, max_speed: float, ctr: Any, max_evals: int) -> int:
     for m in range(n, 2 * n):
         if abs(y[m]) > max_speed:
             return _ST_SPEED
-    if max_evals >= 0 and ctr[3] > max_evals:
+    if max_evals >= 0 and ctr[RHS_EVALUATIONS] > max_evals:
         return _ST_BUDGET
     return _ST_DONE
 

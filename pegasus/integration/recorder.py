@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from pegasus.integration.layouts import FORCE, GAP, TIP
 from pegasus.integration.plant import _Plant
 
 FloatArray = NDArray[np.float64]
@@ -84,9 +85,9 @@ class _Recorder:
             r["gap"].append(g)
             r["tip"].append(plant.tip(q).copy())
         else:
-            r["F"].append(float(sample_info[1]))
-            r["gap"].append(float(sample_info[0]))
-            r["tip"].append(sample_info[2:5].copy())
+            r["F"].append(float(sample_info[FORCE]))
+            r["gap"].append(float(sample_info[GAP]))
+            r["tip"].append(sample_info[TIP : TIP + 3].copy())
         r["sample"].append(sample)
 
     def add_rows(
@@ -94,15 +95,16 @@ class _Recorder:
     ) -> None:
         """Control-sample rows in bulk (compiled loop).
 
-        Times (K,), states (K, 3n), torques (K, n), [gap, force, tip] (K, 5).
+        Times (K,), states (K, 3n), torques (K, n), the sample information (K, 5)
+        (`pegasus.integration.layouts`).
         """
         r = self.rows
         r["t"].extend(t.copy())
         r["y"].extend(Y.copy())
         r["tau"].extend(tau.copy())
-        r["gap"].extend(sample_info[:, 0].copy())
-        r["F"].extend(sample_info[:, 1].copy())
-        r["tip"].extend(sample_info[:, 2:5].copy())
+        r["gap"].extend(sample_info[:, GAP].copy())
+        r["F"].extend(sample_info[:, FORCE].copy())
+        r["tip"].extend(sample_info[:, TIP : TIP + 3].copy())
         r["sample"].extend(np.ones(len(t), dtype=bool))
 
     def add_telemetry_rows(self, t: FloatArray, rows: FloatArray) -> None:

@@ -44,6 +44,17 @@ from pegasus.integration.kernels import (
     _ST_UNDERFLOW,
     _compiled,
 )
+from pegasus.integration.layouts import (
+    FORCE,
+    N_COUNTERS,
+    REJECTED_STEPS,
+    RHS_EVALUATIONS,
+    SAMPLE_INFO_SIZE,
+    STEPS,
+    VELOCITY_REVERSALS,
+    RecordBlock,
+    StepWorkspace,
+)
 from pegasus.integration.plant import Signal, _Plant
 from pegasus.integration.recorder import _Recorder
 from pegasus.simulation_options import IntegratorOptions
@@ -124,12 +135,12 @@ class _Run:
         self.ck: _LawKernel | None = None  # the controller as a compiled law (the loop's door)
         self.noise = np.zeros((1, n))  # w0 at every sample, and the record blocks (_k_samples)
         self.f_meas = np.zeros(3)  # the measured contact force the compiled loop gives a law
-        self.out: tuple[FloatArray, ...] | None = None
+        self.out: RecordBlock | None = None
         n_state = 3 * n
-        self.ctr = np.zeros(4, dtype=np.int64)  # compiled: steps, rejected, reversals, rhs
+        self.ctr = np.zeros(N_COUNTERS, dtype=np.int64)  # compiled: the step counters
         self.K = np.zeros((7, n_state))
-        self.sinfo = np.zeros(5)  # compiled: [gap, force, tip] at the current state
-        self.ws = (np.zeros(n_state), np.zeros(n_state), self.K)
+        self.sinfo = np.zeros(SAMPLE_INFO_SIZE)  # compiled: the sample info at the state
+        self.ws = StepWorkspace(np.zeros(n_state), np.zeros(n_state), self.K)
         self.f0 = np.zeros(n_state)
         self.step_fn: Callable[..., tuple[FloatArray, float, FloatArray]] = _dp_step
         if self.kern is not None:
@@ -173,7 +184,7 @@ class _Run:
         if self.kern is None:
             _, F_now, _ = plant.contact(q, v)
         else:
-            F_now = float(self.sinfo[1])
+            F_now = float(self.sinfo[FORCE])
         f_meas = F_now * plant.wn if plant.wall is not None else np.zeros(3)
         if k == 0:
             ctrl.reset(Measurement(t, q_meas, v.copy(), z.copy(), f_meas, self.Ts))
@@ -284,7 +295,7 @@ class _Run:
     ) -> tuple[FloatArray, float, FloatArray]:
         """One kernel Dormand-Prince step (event location on the compiled path)."""
         assert self.kern is not None
-        self.ctr[3] += 6
+        self.ctr[RHS_EVALUATIONS] += 6
         err_s = self.kern["_k_dp"](self.P, t_s, y_s, f_s, h_s, self.tau, rtol, atol,
                                    self.ynew_ev, self.fnew_ev, self.K)
         return self.ynew_ev.copy(), err_s, self.fnew_ev.copy()
@@ -349,7 +360,7 @@ class _Run:
                     f"step size underflow at t = {self.t:.6g} s (h = {self.h:.3g} s): the "
                     "system is too stiff; reduce the wall stiffness or the gains"
                 )
-            self._check_state(t_bad, self.ws[0] if t_bad != self.t else self.y)
+            self._check_state(t_bad, self.ws.y_new if t_bad != self.t else self.y)
             raise self._diverged(f"integration failed at t = {t_bad:.6g} s")  # pragma: no cover
         self.t = t_next
         kern["_k_sample_info"](P, self.y, self.sinfo)
@@ -372,8 +383,8 @@ class _Run:
             )
             if not self.in_contact:
                 self.max_gap_since_release = mg
-            self.rec.add_rows(*(a[:rows] for a in out[:4]))
-            ck.record_telemetry(self.rec, out[0][:rows], out[4][:rows])
+            self.rec.add_rows(out.t[:rows], out.y[:rows], out.tau[:rows], out.info[:rows])
+            ck.record_telemetry(self.rec, out.t[:rows], out.telemetry[:rows])
             self.info["control_samples"] += rows
             self.tau = ck.u.copy()
             self.plant.tau = self.tau
@@ -447,7 +458,7 @@ class _Run:
                 f"{t_now:.6g} s: the closed loop is unstable; reduce the gains or the wall "
                 "stiffness, or raise the control rate"
             )
-        evals = self.plant.evaluations + int(self.ctr[3])
+        evals = self.plant.evaluations + int(self.ctr[RHS_EVALUATIONS])
         if opts.max_rhs_evaluations is not None and evals > opts.max_rhs_evaluations:
             raise self._diverged(
                 f"right-hand-side budget of {opts.max_rhs_evaluations} evaluations exhausted at "
@@ -485,12 +496,12 @@ class _Run:
         """Final run statistics (the compiled path counts its steps in ctr)."""
         info, ctr = self.info, self.ctr
         if self.kern is not None:
-            info["steps"] = int(ctr[0])
-            info["rejected_steps"] = int(ctr[1])
-            info["velocity_reversals"] = int(ctr[2])
+            info["steps"] = int(ctr[STEPS])
+            info["rejected_steps"] = int(ctr[REJECTED_STEPS])
+            info["velocity_reversals"] = int(ctr[VELOCITY_REVERSALS])
         info["compile_time_s"] = 0.0 if self.clock is None else self.clock.seconds
         info["wall_time_s"] = self._elapsed()
-        info["rhs_evaluations"] = self.plant.evaluations + int(ctr[3])
+        info["rhs_evaluations"] = self.plant.evaluations + int(ctr[RHS_EVALUATIONS])
 
     def _result(self, status: str) -> SimulationResult:
         return _result(self.rec, self.plant, self.plant.wall, self.control_rate,
@@ -511,7 +522,7 @@ _BLOCK_ROWS = 4096  # control samples per `_k_samples` call at most (its output 
 def _compiled_loop_arrays(
     sensor_noise: Signal | None, t0: float, Ts: float, n_samples: int, t_end: float, n: int,
     n_tele: int,
-) -> tuple[FloatArray, tuple[FloatArray, ...]]:
+) -> tuple[FloatArray, RecordBlock]:
     """w0 at every sample time (as the Python loop evaluates it) and the record blocks."""
     if sensor_noise is None:
         noise = np.zeros((1, n))
@@ -521,12 +532,12 @@ def _compiled_loop_arrays(
             t_k = _sample_time(k, t0, Ts, n_samples, t_end)
             noise[k] = as_vector("sensor_noise(t)", sensor_noise(t_k), n)
     rows = min(n_samples + 1, _BLOCK_ROWS)
-    out = (
-        np.zeros(rows),
-        np.zeros((rows, 3 * n)),
-        np.zeros((rows, n)),
-        np.zeros((rows, 5)),
-        np.zeros((rows, n_tele)),
+    out = RecordBlock(
+        t=np.zeros(rows),
+        y=np.zeros((rows, 3 * n)),
+        tau=np.zeros((rows, n)),
+        info=np.zeros((rows, SAMPLE_INFO_SIZE)),
+        telemetry=np.zeros((rows, n_tele)),
     )
     return noise, out
 
