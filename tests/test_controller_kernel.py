@@ -212,7 +212,7 @@ def _arrays(res):
 def test_compiled_sample_loop_pauses_do_not_change_the_run(monkeypatch):
     """The compiled sample loop returns to Python at full record blocks, at wall-clock slices
     and at every contact event; none of these may change a bit of the trajectory."""
-    from pegasus.integration import run_loop
+    from pegasus.integration import run_support
 
     # the paper's choices before issue 12 (sign held per sample, xi2(0) = y(0)): 3 onsets
     changes = {"wall.stiffness_N_m": 3e4, "disturbances.w0_std_rad": 1e-4,
@@ -220,7 +220,7 @@ def test_compiled_sample_loop_pauses_do_not_change_the_run(monkeypatch):
                "hinf.xi0": "measured"}
     ref, _ = _closed_loop(True, duration=0.6, **changes)
     assert len(ref.events) >= 4
-    monkeypatch.setattr(run_loop, "_BLOCK_ROWS", 7)
+    monkeypatch.setattr(run_support, "BLOCK_ROWS", 7)
     small, _ = _closed_loop(True, duration=0.6, **changes)
     monkeypatch.undo()
     setup = build(paper_scenario().replace(**changes))

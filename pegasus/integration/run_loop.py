@@ -20,8 +20,6 @@ from numpy.typing import NDArray
 
 from pegasus.control.base import Controller, Measurement
 from pegasus.control.compiled import Sample
-from pegasus.dynamics.contact import Wall
-from pegasus.dynamics.model import as_vector
 from pegasus.errors import (
     ShapeError,
     SimulationDiverged,
@@ -57,6 +55,13 @@ from pegasus.integration.layouts import (
 )
 from pegasus.integration.plant import Signal, _Plant
 from pegasus.integration.recorder import _Recorder
+from pegasus.integration.run_support import (
+    compiled_loop_arrays,
+    make_result,
+    replace_gap,
+    sample_time,
+    state_problem,
+)
 from pegasus.simulation_options import IntegratorOptions
 from pegasus.simulation_result import ContactEvent, SimulationResult
 
@@ -97,7 +102,7 @@ class _Run:
         self.control_rate = control_rate
         self.Ts = 1.0 / control_rate
         self.h_max = min(opts.max_step or self.Ts, self.Ts)
-        # a last partial period is kept: its end is the last sample (`_sample_time` snaps)
+        # a last partial period is kept: its end is the last sample (`sample_time` snaps)
         self.n_samples = int(math.ceil(duration * control_rate - 1e-9))
         # the compiled loop returns every slice_steps steps so the wall-clock budget is checked
         self.slice_steps = -1 if opts.max_wall_time is None else 200
@@ -177,7 +182,7 @@ class _Run:
         Returns the end of the interval that follows, or None after the last sample.
         """
         n, plant, ctrl, opts = self.n, self.plant, self.ctrl, self.opts
-        t = self.t = _sample_time(k, self.t0, self.Ts, self.n_samples, self.t_end)
+        t = self.t = sample_time(k, self.t0, self.Ts, self.n_samples, self.t_end)
         y = self.y
         q, v, z = y[:n], y[n : 2 * n], y[2 * n :]
         q_meas = q + self.sensor_noise(t) if self.sensor_noise is not None else q.copy()
@@ -192,7 +197,7 @@ class _Run:
                 self.ck = _LawKernel.of(ctrl)
             self.info["controller"] = "compiled" if self.ck is not None else "python"
             if self.ck is not None:
-                self.noise, self.out = _compiled_loop_arrays(
+                self.noise, self.out = compiled_loop_arrays(
                     self.sensor_noise, self.t0, self.Ts, self.n_samples, self.t_end, n,
                     self.ck.tele.shape[0],
                 )
@@ -440,37 +445,18 @@ class _Run:
         """Give the last release its largest gap before the next onset (or the end)."""
         if self.last_release is not None:
             e = self.events[self.last_release]
-            self.events[self.last_release] = _replace_gap(e, self.max_gap_since_release)
+            self.events[self.last_release] = replace_gap(e, self.max_gap_since_release)
 
     # ---- checks, failures and the result
 
     def _check_state(self, t_now: float, y_now: FloatArray) -> None:
-        n, opts = self.n, self.opts
-        if not np.all(np.isfinite(y_now)):
-            raise self._diverged(
-                f"state became non-finite at t = {t_now:.6g} s; reduce the gains or the wall "
-                "stiffness, or raise the control rate"
-            )
-        speed = float(np.max(np.abs(y_now[n : 2 * n])))
-        if speed > opts.max_speed:
-            raise self._diverged(
-                f"joint speed {speed:.3g} exceeds max_speed = {opts.max_speed:g} at t = "
-                f"{t_now:.6g} s: the closed loop is unstable; reduce the gains or the wall "
-                "stiffness, or raise the control rate"
-            )
-        evals = self.plant.evaluations + int(self.ctr[RHS_EVALUATIONS])
-        if opts.max_rhs_evaluations is not None and evals > opts.max_rhs_evaluations:
-            raise self._diverged(
-                f"right-hand-side budget of {opts.max_rhs_evaluations} evaluations exhausted at "
-                f"t = {t_now:.6g} s; the problem is too stiff for the tolerances: reduce the "
-                "wall stiffness or raise max_rhs_evaluations"
-            )
-        if (opts.max_wall_time is not None
-                and self._elapsed() > opts.max_wall_time):
-            raise self._diverged(
-                f"wall-clock budget of {opts.max_wall_time:g} s exhausted at t = {t_now:.6g} s; "
-                "raise max_wall_time or simplify the problem"
-            )
+        """Raise `SimulationDiverged` (with the trajectory) if the state or a budget fails."""
+        problem = state_problem(
+            t_now, y_now, self.n, self.opts,
+            self.plant.evaluations + int(self.ctr[RHS_EVALUATIONS]), self._elapsed,
+        )
+        if problem is not None:
+            raise self._diverged(problem)
 
     def _bad_torque(self, tau_bad: FloatArray) -> SimulationDiverged:
         return self._diverged(
@@ -504,65 +490,5 @@ class _Run:
         info["rhs_evaluations"] = self.plant.evaluations + int(ctr[RHS_EVALUATIONS])
 
     def _result(self, status: str) -> SimulationResult:
-        return _result(self.rec, self.plant, self.plant.wall, self.control_rate,
-                       self.events, self.info, status)
-
-
-def _sample_time(k: int, t0: float, Ts: float, n_samples: int, t_end: float) -> float:
-    """Time of control sample k [s]; the last one snaps to t_end (as `_k_samples` does)."""
-    t_k = t0 + k * Ts
-    if k == n_samples and t_end - t_k < 1e-12:
-        t_k = t_end
-    return t_k
-
-
-_BLOCK_ROWS = 4096  # control samples per `_k_samples` call at most (its output arrays)
-
-
-def _compiled_loop_arrays(
-    sensor_noise: Signal | None, t0: float, Ts: float, n_samples: int, t_end: float, n: int,
-    n_tele: int,
-) -> tuple[FloatArray, RecordBlock]:
-    """w0 at every sample time (as the Python loop evaluates it) and the record blocks."""
-    if sensor_noise is None:
-        noise = np.zeros((1, n))
-    else:
-        noise = np.zeros((n_samples + 1, n))
-        for k in range(n_samples + 1):
-            t_k = _sample_time(k, t0, Ts, n_samples, t_end)
-            noise[k] = as_vector("sensor_noise(t)", sensor_noise(t_k), n)
-    rows = min(n_samples + 1, _BLOCK_ROWS)
-    out = RecordBlock(
-        t=np.zeros(rows),
-        y=np.zeros((rows, 3 * n)),
-        tau=np.zeros((rows, n)),
-        info=np.zeros((rows, SAMPLE_INFO_SIZE)),
-        telemetry=np.zeros((rows, n_tele)),
-    )
-    return noise, out
-
-
-def _replace_gap(e: ContactEvent, gap: float) -> ContactEvent:
-    return ContactEvent(
-        e.kind, e.time, e.tip_velocity, e.normal_velocity, e.force, e.q, max(gap, 0.0)
-    )
-
-
-def _result(
-    rec: _Recorder,
-    plant: _Plant,
-    wall: Wall | None,
-    rate: float,
-    events: list[ContactEvent],
-    info: dict[str, Any],
-    status: str,
-) -> SimulationResult:
-    return SimulationResult(
-        robot=plant.robot,
-        wall=wall,
-        control_rate=rate,
-        events=events,
-        info=info,
-        status=status,
-        **rec.columns(plant.n),
-    )
+        return make_result(self.rec, self.plant, self.control_rate, self.events, self.info,
+                           status)
