@@ -349,6 +349,16 @@ def test_worker_count_is_capped_unless_oversubscribed():
     check_workers(1000, oversubscribe=True)
 
 
+def test_tune_caps_its_workers_too(capsys):
+    """3: ``pegasus tune --workers 1000`` is one line and exit 2, naming --oversubscribe."""
+    from pegasus.cli import main
+
+    spec = Path(__file__).parent.parent / "pegasus" / "study" / "specs" / "tune-fast-approach.toml"
+    assert main(["tune", str(spec), "--workers", "1000"]) == 2
+    err = stderr_lines(capsys.readouterr().err)
+    assert len(err) == 1 and "--oversubscribe" in err[0]
+
+
 def test_heatmap_bins_a_continuous_axis():
     """3: 6000 random rows give a 12 x 12 grid whose cell means are the means of the rows
     in each bin (checked against numpy's histogram2d)."""

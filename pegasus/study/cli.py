@@ -61,6 +61,11 @@ def add_commands(subparsers: Any) -> None:
     p.add_argument("--json", metavar="PATH|-", help="write the result as JSON (- = stdout)")
     p.add_argument("--workers", type=int, metavar="N", help="local worker processes")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a dask.distributed scheduler")
+    p.add_argument(
+        "--oversubscribe",
+        action="store_true",
+        help="allow more than 4 local workers per core",
+    )
     p.set_defaults(func=cmd_tune)
 
     p = subparsers.add_parser("heatmap", help="plot a metric of a sweep table over two fields")
@@ -122,7 +127,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     check_workers(args.workers)
     spec = load_tune_spec(args.spec)
-    res = tune(spec, workers=args.workers, scheduler=args.scheduler)
+    res = tune(spec, workers=args.workers, scheduler=args.scheduler,
+               oversubscribe=args.oversubscribe)
     out = res.as_dict()
     if args.json:
         text = json.dumps(out, indent=2, default=str)

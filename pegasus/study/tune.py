@@ -371,8 +371,13 @@ def tune(
     workers: int | None = None,
     scheduler: str | None = None,
     executor: cf.Executor | None = None,
+    oversubscribe: bool = False,
 ) -> TuneResult:
-    """Search the gains of ``spec`` (see the module docstring) and compare with the base's."""
+    """Search the gains of ``spec`` (see the module docstring) and compare with the base's.
+
+    ``oversubscribe`` allows more than `WORKERS_PER_CORE` local workers per core (as for
+    `pegasus.study.sweep.run_sweep`).
+    """
     from scipy.optimize import differential_evolution
     from scipy.stats import qmc
 
@@ -406,7 +411,8 @@ def tune(
             "duration": spec.duration_s,
         }
 
-    handle = None if executor is not None else make_executor(workers, scheduler)
+    handle = (None if executor is not None
+              else make_executor(workers, scheduler, oversubscribe))
     ex = executor if executor is not None else handle.executor  # type: ignore[union-attr]
 
     def batch_map(_func: Any, population: Any) -> list[float]:
