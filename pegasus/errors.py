@@ -155,5 +155,11 @@ class SensorError(ParameterError):
         super().__init__(f"{key}: {message}")
 
 
+class ForceSensorRequired(ParameterError):
+    """A controller reads the measured contact force (`Controller.reads_force`) and the run
+    has no force sensor: pass ``force_sensor=ForceSensorSpec()`` (the scenario section
+    ``[force_sensor]``), or choose a controller that does not read the force."""
+
+
 class StudyError(ParameterError):
     """A study's grid (controllers, wall errors, stiffnesses, durations) is invalid."""

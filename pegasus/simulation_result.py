@@ -60,6 +60,10 @@ class SimulationResult:
         tip_position: tip position [m], world, shape (N, 3).
         is_sample: True for rows at control samples, False for rows added at events, (N,).
         events: contact onsets and releases in time order.
+        measured_force: the force sensor's reading [N], world axes, shape (N, 3): at a control
+            sample what the controller read (`Measurement.measured_force`), on an event row
+            the last sample's reading (held); zeros in a run without a sensor
+            (``info["force_sensor"]`` is then None). Zeros if not given.
         telemetry: controller signals per control sample, name -> array (K, ...), with the
             sample times under "t".
         info: run statistics (rhs evaluations, steps, rejected steps, wall time, ...).
@@ -83,6 +87,11 @@ class SimulationResult:
     info: dict[str, Any] = field(default_factory=dict)
     status: str = "ok"
     metadata: dict[str, Any] = field(default_factory=dict)
+    measured_force: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    def __post_init__(self) -> None:
+        if self.measured_force.shape == (0, 3) and len(self.t):
+            self.measured_force = np.zeros((len(self.t), 3))
 
     @property
     def duration(self) -> float:

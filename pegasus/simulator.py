@@ -46,10 +46,12 @@ from numpy.typing import ArrayLike, NDArray
 from pegasus._budget import check_run_memory
 from pegasus.control.base import Controller, Measurement, ZeroTorque
 from pegasus.dynamics.contact import Wall
+from pegasus.dynamics.force_sensor import ForceSensorSpec, check_cutoff
 from pegasus.dynamics.friction import DahlFriction
 from pegasus.dynamics.model import RobotModel, as_vector
 from pegasus.errors import (
     CompiledPathUnsupported,
+    ForceSensorRequired,
     InitialPenetration,
     ParameterError,
 )
@@ -110,6 +112,7 @@ def simulate(
     torque_disturbance: Signal | None = None,
     friction_disturbance: Signal | None = None,
     sensor_noise: Signal | None = None,
+    force_sensor: ForceSensorSpec | None = None,
     options: IntegratorOptions | None = None,
     t0: float = 0.0,
     allow_initial_penetration: bool = False,
@@ -130,6 +133,11 @@ def simulate(
         torque_disturbance: w1(t) [N m], added to the joint torques, shape (n,).
         friction_disturbance: w2(t) [N m/s], added to dz/dt, shape (n,).
         sensor_noise: w0(t) [rad], added to the measured q at the samples, shape (n,).
+        force_sensor: the tip force sensor (`pegasus.dynamics.force_sensor.ForceSensorSpec`:
+            low-pass, bias, seeded noise, range), read at every control sample into
+            ``Measurement.measured_force`` (the true contact force F n, world axes, through
+            the sensor model) and recorded in ``result.measured_force``; None: no sensor,
+            the measured force is zeros (a controller with ``reads_force`` then refuses).
         options: integrator tolerances and budgets.
         t0: initial time [s].
         allow_initial_penetration: start even if the tip is inside the wall at q0 (the
@@ -143,6 +151,9 @@ def simulate(
     Raises:
         InitialPenetration: the tip starts inside the wall (``depth`` [m]) and
             ``allow_initial_penetration`` is False.
+        ForceSensorRequired: the controller reads the measured force (``reads_force``) and
+            ``force_sensor`` is None.
+        SensorError: a ``force_sensor`` cut-off at or above the Nyquist rate control_rate / 2.
         SimulationDiverged: the state became non-finite or too fast, a step budget ran out,
             or the controller returned a non-finite torque; ``.result`` keeps the trajectory
             up to that point.
@@ -172,6 +183,7 @@ def simulate(
     if controller is None:
         controller = ZeroTorque(n)
     ctrl = controller if isinstance(controller, Controller) else _CallableController(controller, n)
+    _check_force_sensor(ctrl, force_sensor, float(control_rate))
     if wall is not None and not allow_initial_penetration:
         _refuse_initial_penetration(robot, wall, q0)
 
@@ -196,9 +208,29 @@ def simulate(
         y0 = np.concatenate([q0, v0, z0a])
         before = clock.seconds  # compile time of the setup; _Run.__init__ may compile too
         run = _Run(plant, ctrl, opts, method, P, y0, t0, float(duration), float(control_rate),
-                   sensor_noise)
+                   sensor_noise, force_sensor)
         run.clock, run.compile_before = clock, before
         return run.execute()
+
+
+def _check_force_sensor(
+    ctrl: Controller, force_sensor: ForceSensorSpec | None, control_rate: float
+) -> None:
+    """A sensor of the right type, below Nyquist, and present if the controller reads force."""
+    if force_sensor is not None and not isinstance(force_sensor, ForceSensorSpec):
+        raise ParameterError(
+            f"force_sensor must be a pegasus.dynamics.force_sensor.ForceSensorSpec or None, "
+            f"got {type(force_sensor).__name__}; pass force_sensor=ForceSensorSpec(...)"
+        )
+    if force_sensor is None and getattr(ctrl, "reads_force", False):
+        raise ForceSensorRequired(
+            f"the controller {type(ctrl).__name__} reads the measured contact force "
+            "(reads_force = True) and the run has no force sensor, so it would read zeros; "
+            "pass force_sensor=ForceSensorSpec() (the rig's load cell: range 222.41 N, "
+            "ideal otherwise) or a controller that does not read the force"
+        )
+    if force_sensor is not None:
+        check_cutoff(force_sensor.cutoff_hz, control_rate)
 
 
 def _unsupported_input(plant: _Plant) -> str:

@@ -119,6 +119,8 @@ class AdmittanceController(ts.TaskSpaceController, CompiledController):
         ParameterError: a negative, zero (where > 0 is needed) or non-finite gain, named.
     """
 
+    reads_force = True  # F = Sample.measured_force . n: a run needs a force sensor
+
     def __init__(self, robot: Any, q_d: ArrayLike, normal: ArrayLike, *, mass: float,
                  damping: float, stiffness: float, force_ref: float, inner_stiffness: float,
                  inner_damping: float, posture_stiffness: Any = 0.0,

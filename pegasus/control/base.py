@@ -28,8 +28,9 @@ class Measurement:
         v: true joint velocities [rad/s], shape (n,) (full-state mode only).
         friction_state: true Dahl state [N m], shape (n,) (full-state mode only).
         measured_force: contact force at the tip read by the force sensor [N], shape (3,),
-            world axes (the force the wall exerts on the tip; the paper's law does not use
-            it).
+            world axes (the force the wall exerts on the tip, through the run's sensor model,
+            `pegasus.dynamics.force_sensor`; zeros in a run without a sensor). A controller
+            that reads it sets `Controller.reads_force`; the paper's law does not read it.
         sample_time: control period Ts [s].
     """
 
@@ -51,6 +52,9 @@ class Controller(ABC):
 
     #: number of joints the controller drives
     n: int
+
+    #: True if the controller reads `Measurement.measured_force` (a run needs a force sensor)
+    reads_force: bool = False
 
     def reset(self, measurement: Measurement) -> None:  # noqa: B027 - optional hook
         """Initialise internal states from the first measurement."""

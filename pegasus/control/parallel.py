@@ -107,6 +107,8 @@ class ParallelForcePositionController(ts.TaskSpaceController, CompiledController
         ParameterError: a negative or non-finite gain (named), a wrong mode.
     """
 
+    reads_force = True  # F = Sample.measured_force . n: a run needs a force sensor
+
     def __init__(self, robot: Any, q_d: ArrayLike, normal: ArrayLike, *,
                  position_stiffness: float, damping: float, force_ref: float,
                  force_gain: float, force_integral_gain: float,

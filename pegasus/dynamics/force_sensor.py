@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pegasus.errors import SensorError, ShapeError
+from pegasus.integration.kernels_sensor import SensorParams, _k_force_sensor, sensor_state
 
 FloatArray = NDArray[np.float64]
 
@@ -268,8 +269,35 @@ def discrete_lowpass(cutoff_hz: float | None, control_rate_hz: float) -> Discret
     return DiscreteLowpass(math.exp(-2.0 * math.pi * fc * ts), ts, fc)
 
 
+def sensor_params(spec: ForceSensorSpec, control_rate_hz: float, axes: int = 3) -> SensorParams:
+    """The constants `_k_force_sensor` reads for ``spec`` sampled at ``control_rate_hz``.
+
+    Raises:
+        SensorError: a cut-off at or above the Nyquist rate, a bad rate, a bias of the wrong
+            length.
+    """
+    lp = discrete_lowpass(spec.cutoff_hz, control_rate_hz)
+    return SensorParams(True, lp.cutoff_hz is not None, lp.a, spec.bias_vector(axes),
+                        spec.range_N, spec.noise_std_N > 0.0)
+
+
+def noise_samples(spec: ForceSensorSpec, samples: int, axes: int = 3) -> FloatArray:
+    """The noise of the first ``samples`` readings [N], shape (samples, axes), from the seed.
+
+    Row k is what `ForceSensor` adds at its k-th reading (``numpy.random.default_rng(seed)
+    .normal(0, std, axes)`` drawn reading after reading gives the same numbers as one draw of
+    shape (samples, axes)); zeros for a noiseless sensor.
+    """
+    if spec.noise_std_N == 0.0:
+        return np.zeros((samples, axes))
+    return np.random.default_rng(spec.seed).normal(0.0, spec.noise_std_N, (samples, axes))
+
+
 class ForceSensor:
     """The sensor's state: filter, noise generator and saturation count.
+
+    Each reading is one call of `pegasus.integration.kernels_sensor._k_force_sensor`, the
+    function the simulator's loops call too.
 
     Args:
         spec: the parameters.
@@ -277,9 +305,8 @@ class ForceSensor:
         axes: 3 for a world-axes force vector (default), 1 for the scalar normal force.
 
     Attributes:
+        params: the constants of the reading (`SensorParams`).
         samples: readings taken so far.
-        saturated_samples: readings with at least one axis clipped at the range.
-        saturated_axes: per axis, how many of its readings were clipped, shape (axes,).
         saturated: whether the last reading was clipped.
     """
 
@@ -290,17 +317,26 @@ class ForceSensor:
         self.filter = discrete_lowpass(spec.cutoff_hz, control_rate_hz)
         self.control_rate_hz = float(control_rate_hz)
         self.axes = axes
-        self._bias = spec.bias_vector(axes)
+        self.params = sensor_params(spec, control_rate_hz, axes)
         self.reset()
 
     def reset(self) -> None:
         """Back to the start: unloaded filter, the seed's first noise sample, no count."""
-        self._state = np.zeros(self.axes)
+        self._state = sensor_state(self.axes)
         self._rng = np.random.default_rng(self.spec.seed)
+        self._zero = np.zeros(self.axes)
         self.samples = 0
-        self.saturated_samples = 0
-        self.saturated_axes = np.zeros(self.axes, dtype=np.int64)
         self.saturated = False
+
+    @property
+    def saturated_samples(self) -> int:
+        """Readings with at least one axis clipped at the range."""
+        return int(self._state[self.axes])
+
+    @property
+    def saturated_axes(self) -> NDArray[np.int64]:
+        """Per axis, how many of its readings were clipped, shape (axes,)."""
+        return self._state[self.axes + 1 :].astype(np.int64)
 
     @overload
     def measure(self, force: float) -> float: ...
@@ -329,23 +365,11 @@ class ForceSensor:
             )
         if not np.all(np.isfinite(u)):
             raise ShapeError(f"ForceSensor.measure: non-finite force {u.tolist()} N")
-        if self.filter.cutoff_hz is None:
-            y = u.copy()
-        else:
-            y = self._state.copy()
-            a = self.filter.a
-            self._state = u + a * (self._state - u)  # y_{k+1} = a y_k + (1 - a) u_k
-        y += self._bias
-        if self.spec.noise_std_N > 0.0:
-            y += self._rng.normal(0.0, self.spec.noise_std_N, self.axes)
-        r = self.spec.range_N
-        clipped = np.abs(y) > r
+        w = self._rng.normal(0.0, self.spec.noise_std_N, self.axes) if self.params.noisy \
+            else self._zero
+        y = np.empty(self.axes)
+        self.saturated = bool(_k_force_sensor(self.params, self._state, u, w, y))
         self.samples += 1
-        self.saturated = bool(clipped.any())
-        if self.saturated:
-            self.saturated_samples += 1
-            self.saturated_axes += clipped
-            y = np.clip(y, -r, r)
         return float(y[0]) if self.axes == 1 else y
 
     @property

@@ -59,6 +59,7 @@ from pegasus.integration.kernels_rigid_body import (  # noqa: F401
     _k_tip,
     _k_tip_jacobian,
 )
+from pegasus.integration.kernels_sensor import _k_force_sensor  # noqa: F401
 from pegasus.integration.kernels_spatial import (  # noqa: F401
     _dot,
     _k_add_congruence,
@@ -329,8 +330,9 @@ def _k_samples(lp: Any, ls: Any, tele: Any, P: Any, y: Any, f0: Any, sinfo: Any,
                tau: Any, qm: Any, t0: float, Ts: float, k: int, n_samples: int, t_end: float,
                h: float, h_max: float, rtol: float, atol: float, max_speed: float,
                in_contact: bool, max_gap: float, ctr: Any, max_evals: int, ws: Any,
-               max_steps: int, noise: Any, has_noise: bool, f_meas: Any, out_t: Any, out_y: Any,
-               out_tau: Any, out_info: Any, out_tele: Any) -> Any:
+               max_steps: int, noise: Any, has_noise: bool, fs_p: Any, fs_state: Any,
+               fs_noise: Any, f_true: Any, f_meas: Any, out_t: Any, out_y: Any, out_tau: Any,
+               out_info: Any, out_tele: Any, out_fm: Any) -> Any:
     """Control samples k, k+1, ... of the closed loop with a compiled law, in one call.
 
     The door of `pegasus.control.compiled`: the law ``_law(lp, ls, sample, tau)`` is a
@@ -338,9 +340,11 @@ def _k_samples(lp: Any, ls: Any, tele: Any, P: Any, y: Any, f0: Any, sinfo: Any,
     the array it leaves its telemetry in (length 0: none). ``_law`` is a global of this
     function: the paper's `_k_smc` here (so that this loop is cached on disk like every
     kernel), a user's law in the copy `samples_loop` makes. Per sample the same sequence
-    as the Python loop of `simulate`: measure (q + w0 from ``noise[k]``, the contact force
-    into ``f_meas`` (3,)), the law into
-    ``tau``, a record row (t, y, tau, sample info, telemetry) into the ``out_*`` arrays,
+    as the Python loop of `simulate`: measure (q + w0 from ``noise[k]``; the contact force
+    F n of the sample information into ``f_true`` and, through the force sensor
+    `_k_force_sensor` (constants ``fs_p``, state ``fs_state``, noise ``fs_noise[k]``), into
+    ``f_meas`` (3,), zeros without a sensor), the law into
+    ``tau``, a record row (t, y, tau, sample info, telemetry, f_meas) into the ``out_*`` arrays,
     then the interval (`_k_interval`: the right-hand side at the sample, `_k_advance`,
     the sample information at its end). It returns to Python, which does the rest, when an
     interval needs it (a wall crossing to locate, a step-count slice, a failure: the status
@@ -363,8 +367,11 @@ def _k_samples(lp: Any, ls: Any, tele: Any, P: Any, y: Any, f0: Any, sinfo: Any,
             t = t_end
         for i in range(n):
             qm[i] = y[i] + noise[k, i] if has_noise else y[i]
-        for m in range(3):
-            f_meas[m] = sinfo[1] * P.wall_normal[m] if P.has_wall else 0.0
+        if fs_p.on:
+            for m in range(3):
+                f_true[m] = sinfo[1] * P.wall_normal[m] if P.has_wall else 0.0
+            _k_force_sensor(fs_p, fs_state, f_true, fs_noise[k] if fs_p.noisy else fs_noise[0],
+                            f_meas)
         _law(lp, ls, Sample(t, qm, y[n : 2 * n], y[2 * n : 3 * n], f_meas, Ts), tau)
         for i in range(n):
             if not math.isfinite(tau[i]):
@@ -378,6 +385,8 @@ def _k_samples(lp: Any, ls: Any, tele: Any, P: Any, y: Any, f0: Any, sinfo: Any,
             out_info[rows, m] = sinfo[m]
         for m in range(tele.shape[0]):
             out_tele[rows, m] = tele[m]
+        for m in range(3):
+            out_fm[rows, m] = f_meas[m]
         rows += 1
         t_next = min(t0 + (k + 1) * Ts, t_end)
         if t_next <= t + 1e-15:
@@ -417,14 +426,15 @@ _KERNEL_NAMES = (
     "_k_tip_jacobian", "_k_contact_u", "_k_bodies", "_k_aba", "_k_nle", "_k_crba", "_k_sign",
     "_k_filtered_difference", "_k_dahl_estimate", "_k_attenuator",
     "_k_estimate", "_k_model_terms", "_k_smc", "_k_ct", "_k_pd", "_k_rhs", "_k_sample_info",
-    "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_interval", "_k_samples",
+    "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_interval",
+    "_k_force_sensor", "_k_samples",
 
     "_k_check",
 )
 _KERNELS: dict[str, Any] = {}
 #: the modules the kernels are split into (`kernels` itself: rhs, step, interval, sample loop)
 _KERNEL_MODULES = ("pegasus.integration.kernels_spatial", "pegasus.integration.kernels_rigid_body",
-                   "pegasus.integration.kernels_laws")
+                   "pegasus.integration.kernels_laws", "pegasus.integration.kernels_sensor")
 _INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_force_act", "_k_motion_inv",
            "_k_rot_block", "_k_add_congruence",
            "_k_base_acceleration", "_k_rot", "_k_tip", "_k_rhs", "_k_gap", "_k_estimate",

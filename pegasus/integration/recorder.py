@@ -1,8 +1,9 @@
 """Rows of a run at control samples and contact events, stacked into result columns.
 
 One row per control sample and per contact event: time [s], the state y = (q [rad],
-v [rad/s], z [N m]) of eqs 1-5, the held torque [N m], the wall force [N] and gap [m] of eq 6
-and the tip position [m]; plus the controller's telemetry per sample. `pegasus.simulator`
+v [rad/s], z [N m]) of eqs 1-5, the held torque [N m], the wall force [N] and gap [m] of eq 6,
+the tip position [m] and the force sensor's reading [N] (world axes; on an event row, the
+last sample's, held like the torque); plus the controller's telemetry per sample. `pegasus.simulator`
 turns the columns into a `SimulationResult`. Kept apart from the integration loop so the loop
 reads as the algorithm only.
 """
@@ -57,7 +58,7 @@ class _Recorder:
 
     def __init__(self) -> None:
         self.rows: dict[str, _Column] = {
-            k: _Column() for k in ("t", "y", "tau", "F", "gap", "tip", "sample")
+            k: _Column() for k in ("t", "y", "tau", "F", "gap", "tip", "sample", "fm")
         }
         self.tele: dict[str, list[Any]] = {}  # Python controllers: values per sample
         self.tele_t = _Column()
@@ -71,9 +72,11 @@ class _Recorder:
         tau: FloatArray,
         sample: bool = True,
         sample_info: FloatArray | None = None,
+        measured_force: FloatArray | None = None,
     ) -> None:
         n = plant.n
         r = self.rows
+        r["fm"].append(np.zeros(3) if measured_force is None else measured_force.copy())
         r["t"].append(t)
         r["y"].append(y.copy())  # the whole state; split in `columns`
         r["tau"].append(tau.copy())
@@ -90,13 +93,16 @@ class _Recorder:
         r["sample"].append(sample)
 
     def add_rows(
-        self, t: FloatArray, Y: FloatArray, tau: FloatArray, sample_info: FloatArray
+        self, t: FloatArray, Y: FloatArray, tau: FloatArray, sample_info: FloatArray,
+        measured_force: FloatArray,
     ) -> None:
         """Control-sample rows in bulk (compiled loop).
 
-        Times (K,), states (K, 3n), torques (K, n), [gap, force, tip] (K, 5).
+        Times (K,), states (K, 3n), torques (K, n), [gap, force, tip] (K, 5), sensor
+        readings (K, 3).
         """
         r = self.rows
+        r["fm"].extend(measured_force.copy())
         r["t"].extend(t.copy())
         r["y"].extend(Y.copy())
         r["tau"].extend(tau.copy())
@@ -158,5 +164,6 @@ class _Recorder:
             "gap": r["gap"].stack(float, None),
             "tip_position": r["tip"].stack(float, 3),
             "is_sample": r["sample"].stack(bool, None),
+            "measured_force": r["fm"].stack(float, 3),
             "telemetry": self._telemetry(n),
         }

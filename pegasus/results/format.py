@@ -25,7 +25,9 @@ __all__ = [
 
 
 FORMAT_NAME = "pegasus-result"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""2: the force sensor's reading ``measured_force`` (rows, 3); a version-1 file (without it)
+loads with zeros there (its runs had no sensor model)."""
 HEADER_KEY = "__pegasus_result__"
 
 _ARRAYS = (
@@ -38,7 +40,10 @@ _ARRAYS = (
     "gap",
     "tip_position",
     "is_sample",
+    "measured_force",
 )
+#: the arrays each format version added (a file of an older version loads them as zeros)
+_ADDED_IN = {"measured_force": 2}
 _EVENT_ARRAYS = (
     "event_kind",
     "event_time",
@@ -82,6 +87,8 @@ def _members(header: dict[str, Any], where: str) -> dict[str, tuple[int, ...] | 
         "event_tip_velocity": (n_ev, 3), "event_normal_velocity": (n_ev,),
         "event_force": (n_ev,), "event_q": (n_ev, n), "event_max_gap_after": (n_ev,),
     }
+    if header["format_version"] >= _ADDED_IN["measured_force"]:
+        want["measured_force"] = (rows, 3)
     want.update({f"telemetry_{i}": None for i in range(len(tele))})
     want.update({f"metadata_{i}": None for i in range(len(meta))})
     return want

@@ -9,7 +9,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from pegasus.errors import PegasusError, ResultError
-from pegasus.results.format import _ARRAYS, _EVENT_ARRAYS, _check_values, _get, _msg, _read
+from pegasus.results.format import (
+    _ADDED_IN,
+    _ARRAYS,
+    _EVENT_ARRAYS,
+    _check_values,
+    _get,
+    _msg,
+    _read,
+)
 
 if TYPE_CHECKING:
     from pegasus.dynamics.model import RobotModel
@@ -74,7 +82,11 @@ def load_result(
         ) from None
 
     fields: dict[str, np.ndarray] = {}
+    version = int(header["format_version"])  # checked by _read
     for name in _ARRAYS:
+        if version < _ADDED_IN.get(name, 1):
+            fields[name] = np.zeros((n_rows, 3))  # measured_force before version 2: no sensor
+            continue
         fields[name] = _get(arrays, name, where)
     expected = {
         "t": (n_rows,),
@@ -86,6 +98,7 @@ def load_result(
         "gap": (n_rows,),
         "tip_position": (n_rows, 3),
         "is_sample": (n_rows,),
+        "measured_force": (n_rows, 3),
     }
     for name, shape in expected.items():
         if fields[name].shape != shape:

@@ -14,6 +14,7 @@ from typing import Any, Literal, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from pegasus.errors import ScenarioError
 from pegasus.scenario_tools import resolve_per_joint
 
 if sys.version_info >= (3, 11):
@@ -51,6 +52,7 @@ class ScenarioSetup:
     torque_disturbance: Any
     friction_disturbance: Any
     sensor_noise: Any
+    force_sensor: Any = None  # the ForceSensorSpec of [force_sensor], None without it
 
 
 def build(
@@ -217,6 +219,9 @@ def build(
             velocity_bandwidth=cs.velocity_bandwidth_rad_s,
         )
 
+    force_sensor = scenario.force_sensor_spec()
+    if force_sensor is None and getattr(ctrl, "reads_force", False):
+        raise ScenarioError(_needs_sensor(kind, controller is not None, cs))
     ds = scenario.disturbances
     w1 = w2 = w0 = None
     amp1 = per_joint("disturbances.w1_amplitude_N_m", ds.w1_amplitude_N_m)
@@ -247,6 +252,22 @@ def build(
         w1,
         w2,
         w0,
+        force_sensor,
+    )
+
+
+def _needs_sensor(kind: str, from_flag: bool, cs: ControllerSpec) -> str:
+    """The message for a controller that reads the force in a scenario without a sensor."""
+    which = f"--controller {kind}" if from_flag else f"controller.kind = {kind!r}"
+    feedback = getattr(cs, "force_feedback", None)
+    if kind in ("smc-hinf", "smc") and feedback is not None:
+        which += f" with controller.force_feedback = {feedback!r}"
+    return (
+        f"{which} reads the measured contact force, and the scenario has no [force_sensor] "
+        "section (no sensor: it would read zeros); add a [force_sensor] section (its "
+        "defaults are the rig's FC2231 load cell, range_N = 222.41, ideal otherwise; or "
+        "--set force_sensor.range_N=222.41) or choose a controller that does not read the "
+        "force"
     )
 
 

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from pegasus.errors import ScenarioError, ScenarioProblems
+from pegasus.errors import ScenarioError, ScenarioProblems, SensorError
 from pegasus.scenario_tools import did_you_mean, raise_problems, resolve_paths
 
 if sys.version_info >= (3, 11):
@@ -35,6 +35,7 @@ from pegasus.scenario.sections import (
     TASK_SPACE_GAINS,
     ControllerSpec,
     DisturbanceSpec,
+    ForceSensorSection,
     FrictionSpec,
     HinfSpec,
     InitialSpec,
@@ -74,6 +75,7 @@ class Scenario:
     controller: ControllerSpec = field(default_factory=ControllerSpec)
     hinf: HinfSpec = field(default_factory=HinfSpec)
     disturbances: DisturbanceSpec = field(default_factory=DisturbanceSpec)
+    force_sensor: ForceSensorSection | None = None  # optional section: None, no sensor
 
     # -------------------------------------------------------------------------- parsing
     @classmethod
@@ -145,6 +147,8 @@ class Scenario:
             if f.name in ("name", "description"):
                 continue
             sec = getattr(self, f.name)
+            if sec is None:  # an optional section left out ([force_sensor])
+                continue
             out[f.name] = {
                 _toml_key(g.name): (list(v) if isinstance(v, tuple) else v)
                 for g in dataclasses.fields(sec)
@@ -167,10 +171,13 @@ class Scenario:
         """A copy with dotted-path changes in file units, e.g. ``{"controller.mu": [7, 9, 9]}``.
 
         Keys use the file's names (``controller.lambda``, ``initial.q_deg``); values are
-        validated as if read from a file.
+        validated as if read from a file. A key of an optional section the scenario leaves
+        out (``force_sensor.noise_std_N``) adds that section with its defaults.
         """
         data = self.to_dict()
-        sections = [k for k, v in data.items() if isinstance(v, dict)]
+        sections = [k for k, v in data.items() if isinstance(v, dict)] + [
+            f.name for f in dataclasses.fields(self) if f.default is None
+            and f.name not in data]
         problems: list[str] = []
         for path, value in changes.items():
             parts = path.split(".")
@@ -187,7 +194,7 @@ class Scenario:
                     f"valid: {', '.join(sections)}"
                 )
                 continue
-            data[sec][key] = list(value) if isinstance(value, tuple) else value
+            data.setdefault(sec, {})[key] = list(value) if isinstance(value, tuple) else value
         try:
             scenario = Scenario.from_dict(data, source=self.name)
         except ScenarioProblems as exc:
@@ -236,6 +243,7 @@ class Scenario:
             self._check_boundary_layer,
             self._check_reference_and_locks,
         ]
+        checks += self._force_sensor_checks()
         for key, value in (
             ("simulation.duration_s", s.duration_s),
             ("simulation.control_rate_hz", s.control_rate_hz),
@@ -293,6 +301,45 @@ class Scenario:
             ),
         ]
         return checks
+
+    def _force_sensor_checks(self) -> list[Callable[[], None]]:
+        """[force_sensor]: each key as `ForceSensorSpec` checks it, the cut-off below Nyquist."""
+        fs = self.force_sensor
+        if fs is None:
+            return []
+        from pegasus.dynamics.force_sensor import ForceSensorSpec, check_cutoff
+
+        def one(name: str) -> None:
+            try:  # the spec's own check of that one key (the others at their defaults)
+                ForceSensorSpec(**{name: getattr(fs, name)})
+            except SensorError as exc:
+                raise ScenarioError(str(exc)) from None
+
+        def nyquist() -> None:
+            rate = self.simulation.control_rate_hz
+            if fs.cutoff_hz is None or not (math.isfinite(rate) and rate > 0):
+                return  # no filter, or the rate's own check reports it
+            try:
+                check_cutoff(fs.cutoff_hz, rate)
+            except SensorError as exc:
+                raise ScenarioError(str(exc)) from None
+
+        checks: list[Callable[[], None]] = [
+            functools.partial(one, f.name) for f in dataclasses.fields(fs)]
+        return [*checks, nyquist]
+
+    def force_sensor_spec(self) -> Any:
+        """The `pegasus.dynamics.force_sensor.ForceSensorSpec` of [force_sensor] (None: none)."""
+        fs = self.force_sensor
+        if fs is None:
+            return None
+        from pegasus.dynamics.force_sensor import ForceSensorSpec
+
+        try:
+            return ForceSensorSpec(**{f.name: getattr(fs, f.name)
+                                      for f in dataclasses.fields(fs)})
+        except SensorError as exc:
+            raise ScenarioError(str(exc)) from None
 
     def _check_gamma(self) -> None:
         gamma = self.hinf.gamma

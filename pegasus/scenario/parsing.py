@@ -62,6 +62,10 @@ def _coerce(raw: Any, tp: Any, where: str) -> Any:
     origin = get_origin(tp)
     if origin in (Union, types.UnionType):
         args = [a for a in get_args(tp) if a is not type(None)]
+        # a list for "float | tuple[float, ...]" (one value or one per axis): the tuple
+        lists = [a for a in args if get_origin(a) is tuple]
+        if isinstance(raw, list | tuple) and lists:
+            return _coerce(raw, lists[0], where)
         return _coerce(raw, args[0], where)
     if origin is tuple:
         if not isinstance(raw, list | tuple):

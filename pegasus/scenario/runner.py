@@ -90,6 +90,7 @@ def run_scenario(
             torque_disturbance=setup.torque_disturbance,
             friction_disturbance=setup.friction_disturbance,
             sensor_noise=setup.sensor_noise,
+            force_sensor=setup.force_sensor,
             options=options or IntegratorOptions(rtol=sim.rtol, atol=sim.atol),
             allow_initial_penetration=scenario.reference.allow_initial_contact,
         )

@@ -1,7 +1,8 @@
 """The sections of a scenario file, one frozen dataclass per TOML table.
 
 ``[simulation]``, ``[robot]``, ``[wall]``, ``[initial]``, ``[reference]``, ``[friction]``,
-``[controller]``, ``[hinf]`` and ``[disturbances]``; each field is a key of the file (its unit
+``[controller]``, ``[hinf]``, ``[disturbances]`` and ``[force_sensor]`` (optional: a
+scenario without it has no force sensor); each field is a key of the file (its unit
 in the name; angles in degrees in the file, radians inside once parsed).
 """
 
@@ -12,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
+from pegasus.dynamics.force_sensor import FC2231_RANGE_N
 
 if sys.version_info >= (3, 11):
     pass
@@ -32,6 +35,7 @@ __all__ = [
     "ControllerSpec",
     "HinfSpec",
     "DisturbanceSpec",
+    "ForceSensorSection",
 ]
 
 
@@ -189,6 +193,31 @@ class DisturbanceSpec:
     w2_omega_rad_s: float = 1.0
 
 
+@dataclass(frozen=True)
+class ForceSensorSection:
+    """[force_sensor]: the tip force sensor (`pegasus.dynamics.force_sensor.ForceSensorSpec`).
+
+    The keys are the spec's fields. The defaults are the rig's load cell where the paper
+    gives it (range: the FC2231's 50 lbf = 222.41 N) and an ideal sensor otherwise (no
+    noise, no bias, no filter). Without the section the run has no sensor (measured force
+    zeros), and a controller that reads the force is refused.
+
+    Attributes:
+        noise_std_N: white Gaussian noise std per axis, >= 0 [N].
+        bias_N: offset [N], one value or three (world x, y, z).
+        range_N: saturation per axis, > 0 [N].
+        cutoff_hz: first-order low-pass cut-off, > 0 and below simulation.control_rate_hz / 2
+            [Hz]; leave it out for no filter.
+        seed: seed of the noise, an integer >= 0.
+    """
+
+    noise_std_N: float = 0.0
+    bias_N: float | tuple[float, ...] = 0.0
+    range_N: float = FC2231_RANGE_N
+    cutoff_hz: float | None = None
+    seed: int = 0
+
+
 def _section_types() -> dict[str, type]:
     return {
         "simulation": SimulationSpec,
@@ -200,6 +229,7 @@ def _section_types() -> dict[str, type]:
         "controller": ControllerSpec,
         "hinf": HinfSpec,
         "disturbances": DisturbanceSpec,
+        "force_sensor": ForceSensorSection,
     }
 
 
