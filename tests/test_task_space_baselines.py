@@ -18,6 +18,7 @@ from pegasus.control.base import Measurement
 from pegasus.control.impedance import ImpedanceController
 from pegasus.control.parallel import ParallelForcePositionController
 from pegasus.dynamics import RobotModel, Wall
+from pegasus.dynamics.force_sensor import ForceSensorSpec
 from pegasus.errors import ParameterError, ScenarioError
 from pegasus.scenario import Scenario, run_scenario
 
@@ -53,7 +54,7 @@ WALL = Wall(point=(X_WALL, 0.0, 0.0), normal=tuple(NORMAL), stiffness=K_WALL)
 
 def _run(robot: RobotModel, ctrl, duration: float, rate: float = 1e4, q0: float = X_WALL):
     return pegasus.simulate(robot, q0=[q0], duration=duration, wall=WALL, controller=ctrl,
-                            control_rate=rate)
+                            control_rate=rate, force_sensor=ForceSensorSpec())  # ideal
 
 
 def test_impedance_is_the_second_order_system_of_k_d_and_the_wall(slider: RobotModel) -> None:

@@ -61,6 +61,10 @@ def plot_joint(
 def plot_force(ax: Any, result: SimulationResult, *, force_ref: float | None = None) -> Any:
     """Contact force against time [N], with the desired force F_d dashed if known.
 
+    With a force sensor in the run (``result.info["force_sensor"]``), its reading along the
+    wall normal, ``measured_force . n`` at the control samples, is drawn dashed beside the
+    true force F.
+
     Args:
         ax: a matplotlib Axes.
         result: the simulation result.
@@ -70,6 +74,9 @@ def plot_force(ax: Any, result: SimulationResult, *, force_ref: float | None = N
         ``ax``.
     """
     ax.plot(result.t, result.contact_force, color="C3", lw=1.2, label="F")
+    fm = measured_normal_force(result)
+    if fm is not None:
+        ax.plot(fm[0], fm[1], color="C1", lw=1.0, ls="--", label="F measured")
     fd = resolve_force_ref(result, force_ref)
     if fd is not None:
         ax.axhline(fd, color="k", ls="--", lw=1.0, label=f"F_d = {fd:g} N")
@@ -79,6 +86,21 @@ def plot_force(ax: Any, result: SimulationResult, *, force_ref: float | None = N
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=7)
     return ax
+
+
+def measured_normal_force(result: SimulationResult) -> tuple[FloatArray, FloatArray] | None:
+    """(t, measured_force . n) at the control samples [s, N], or None without a sensor or wall.
+
+    n is the real wall's unit normal (the force the wall exerts is F n, so the reading along
+    n is the measured F).
+    """
+    if not result.info.get("force_sensor") or result.wall is None:
+        return None
+    fm = np.asarray(result.measured_force, dtype=float)
+    if fm.shape != (len(result.t), 3):
+        return None
+    m = np.asarray(result.is_sample, dtype=bool)
+    return np.asarray(result.t)[m], fm[m] @ np.asarray(result.wall.n, dtype=float)
 
 
 def impact_window(
