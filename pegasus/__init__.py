@@ -21,6 +21,7 @@ from pegasus.dynamics import (  # noqa: E402
     load_pegasus,
     pegasus_urdf_path,
 )
+from pegasus.dynamics.force_sensor import ForceSensorSpec  # noqa: E402
 from pegasus.results import load_result  # noqa: E402
 from pegasus.scenario import Scenario, load_scenario, paper_scenario, run_scenario  # noqa: E402
 from pegasus.simulator import (  # noqa: E402
@@ -36,6 +37,7 @@ __all__ = [
     "Controller",
     "CoordinateMap",
     "DahlFriction",
+    "ForceSensorSpec",
     "IntegratorOptions",
     "Measurement",
     "RobotModel",

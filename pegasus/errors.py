@@ -156,9 +156,12 @@ class SensorError(ParameterError):
 
 
 class ForceSensorRequired(ParameterError):
-    """A controller reads the measured contact force (`Controller.reads_force`) and the run
-    has no force sensor: pass ``force_sensor=ForceSensorSpec()`` (the scenario section
-    ``[force_sensor]``), or choose a controller that does not read the force."""
+    """A controller reads the measured force and the run has no force sensor.
+
+    The controller declares it with `Controller.reads_force`. The fix: pass
+    ``force_sensor=ForceSensorSpec()`` (the scenario section ``[force_sensor]``), or choose a
+    controller that does not read the force.
+    """
 
 
 class StudyError(ParameterError):

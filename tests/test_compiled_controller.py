@@ -57,6 +57,7 @@ def _run(ctrl: Any, **opts: Any) -> Any:
     return pegasus.simulate(
         SETUP.robot, q0=Q0, duration=1.0, wall=SETUP.wall, friction=SETUP.friction,
         controller=ctrl, sensor_noise=lambda t: 1e-5 * np.sin(100 * t) * np.ones(3),
+        force_sensor=pegasus.ForceSensorSpec(),  # ideal below 222 N: the law logs the force
         options=pegasus.IntegratorOptions(**opts),
     )
 

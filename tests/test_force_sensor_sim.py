@@ -265,7 +265,7 @@ def test_scenario_force_sensor_section_and_its_errors() -> None:
     # the Nyquist check follows the control rate
     assert paper.replace(**{"force_sensor.cutoff_hz": 500.0,
                             "simulation.control_rate_hz": 2000.0}).force_sensor.cutoff_hz == 500
-    with pytest.raises(ScenarioError, match=r"unknown key 'noise_std' \(did you mean 'noise_std_N'"):
+    with pytest.raises(ScenarioError, match=r"key 'noise_std' \(did you mean 'noise_std_N'"):
         paper.replace(**{"force_sensor.noise_std": 1.0})
 
 

@@ -20,6 +20,13 @@ The measured quantity is the contact wrench's force at the tip frame, in world a
    counts them (``saturated_samples``, ``saturated_axes``) and flags the last one
    (``saturated``).
 
+In a run, `pegasus.simulate(..., force_sensor=ForceSensorSpec(...))` (scenario section
+``[force_sensor]``) reads the true contact force f_W = F n at every control sample through
+this model into ``Measurement.measured_force``; one reading is
+`pegasus.integration.kernels_sensor._k_force_sensor`, which `ForceSensor.measure` and both
+loops of the simulator call, with the noise of `noise_samples` (the same numbers as the
+per-reading draws of `ForceSensor`).
+
 The defaults are the rig's where the paper gives them (section 5: an FC2231 load cell of
 Measurement Specialties, 0-50 lbf, so ``range_N`` = 50 lbf = 222.41 N) and an ideal sensor
 otherwise (no noise, no bias, no filter: the paper states none of them). The FC2231 is a

@@ -3,9 +3,9 @@
 One row per control sample and per contact event: time [s], the state y = (q [rad],
 v [rad/s], z [N m]) of eqs 1-5, the held torque [N m], the wall force [N] and gap [m] of eq 6,
 the tip position [m] and the force sensor's reading [N] (world axes; on an event row, the
-last sample's, held like the torque); plus the controller's telemetry per sample. `pegasus.simulator`
-turns the columns into a `SimulationResult`. Kept apart from the integration loop so the loop
-reads as the algorithm only.
+last sample's, held like the torque); plus the controller's telemetry per sample.
+`pegasus.simulator` turns the columns into a `SimulationResult`. Kept apart from the
+integration loop so the loop reads as the algorithm only.
 """
 
 from __future__ import annotations

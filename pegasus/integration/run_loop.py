@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from pegasus.control.base import Controller, Measurement
 from pegasus.control.compiled import Sample
 from pegasus.dynamics.contact import Wall
-from pegasus.dynamics.force_sensor import ForceSensorSpec, noise_samples, sensor_params
+from pegasus.dynamics.force_sensor import ForceSensorSpec
 from pegasus.dynamics.model import as_vector
 from pegasus.errors import (
     ShapeError,
@@ -45,9 +45,9 @@ from pegasus.integration.kernels import (
     _ST_UNDERFLOW,
     _compiled,
 )
-from pegasus.integration.kernels_sensor import _k_force_sensor, no_sensor, sensor_state
 from pegasus.integration.plant import Signal, _Plant
 from pegasus.integration.recorder import _Recorder
+from pegasus.integration.sensor_run import _SensorRun
 from pegasus.simulation_options import IntegratorOptions
 from pegasus.simulation_result import ContactEvent, SimulationResult
 
@@ -126,19 +126,8 @@ class _Run:
 
         self.ck: _LawKernel | None = None  # the controller as a compiled law (the loop's door)
         self.noise = np.zeros((1, n))  # w0 at every sample, and the record blocks (_k_samples)
-        # the force sensor: constants, state, noise per sample (drawn from its seed here, so
-        # the Python and the compiled loop read the same), true and measured force (3,)
-        self.force_sensor = force_sensor
-        if force_sensor is None:
-            self.fs_p, self.fs_noise = no_sensor(), np.zeros((1, 3))
-        else:
-            self.fs_p = sensor_params(force_sensor, control_rate)
-            self.fs_noise = noise_samples(force_sensor, self.n_samples + 1 if self.fs_p.noisy
-                                          else 1)
-        self.fs_state = sensor_state()
-        self.f_true = np.zeros(3)
-        self.f_meas = np.zeros(3)  # the last reading (zeros without a sensor), held on events
-        self.info["force_sensor"] = None if force_sensor is None else _spec_info(force_sensor)
+        self.fs = _SensorRun(force_sensor, control_rate, self.n_samples)  # the force sensor
+        self.info.update(self.fs.info())
         self.out: tuple[FloatArray, ...] | None = None
         n_state = 3 * n
         self.ctr = np.zeros(4, dtype=np.int64)  # compiled: steps, rejected, reversals, rhs
@@ -189,7 +178,7 @@ class _Run:
             _, F_now, _ = plant.contact(q, v)
         else:
             F_now = float(self.sinfo[1])
-        f_meas = self._read_force(k, F_now)
+        f_meas = self.fs.read(k, F_now, plant.wn if plant.wall is not None else None)
         if k == 0:
             ctrl.reset(Measurement(t, q_meas, v.copy(), z.copy(), f_meas, self.Ts))
             if self.kern is not None and opts.compiled_controller:
@@ -217,27 +206,13 @@ class _Run:
         self.info["control_samples"] += 1
         self.rec.add(plant, t, y, self.tau,
                      sample_info=self.sinfo if self.kern is not None else None,
-                     measured_force=self.f_meas)
+                     measured_force=self.fs.reading)
         if self.ck is not None:
             self.ck.record_telemetry(self.rec, np.array([t]), self.ck.tele[None, :])
         else:
             self.rec.add_telemetry(t, ctrl.telemetry())
         t_next = min(self.t0 + (k + 1) * self.Ts, self.t_end)
         return None if t_next <= t + 1e-15 else t_next
-
-    def _read_force(self, k: int, F_now: float) -> FloatArray:
-        """The force sensor's reading at sample k of the true force F_now n (a copy, (3,)).
-
-        The same `_k_force_sensor` as the compiled loop, here as Python; zeros without a
-        sensor.
-        """
-        if self.fs_p.on:
-            wn = self.plant.wn if self.plant.wall is not None else None
-            for m in range(3):
-                self.f_true[m] = F_now * wn[m] if wn is not None else 0.0
-            w = self.fs_noise[k] if self.fs_p.noisy else self.fs_noise[0]
-            _k_force_sensor(self.fs_p, self.fs_state, self.f_true, w, self.f_meas)
-        return self.f_meas.copy()
 
     # ---- the Python step loop ("reference", the oracle)
 
@@ -398,12 +373,13 @@ class _Run:
                 ck.qm, self.t0, self.Ts, k_at, self.n_samples, self.t_end, self.h, self.h_max,
                 opts.rtol, opts.atol, opts.max_speed, self.in_contact,
                 self.max_gap_since_release, self.ctr, self._max_evals_left(), self.ws,
-                self.slice_steps, self.noise, self.sensor_noise is not None, self.fs_p,
-                self.fs_state, self.fs_noise, self.f_true, self.f_meas, *out,
+                self.slice_steps, self.noise, self.sensor_noise is not None,
+                *self.fs.loop_args(), *out,
             )
             if not self.in_contact:
                 self.max_gap_since_release = mg
-            self.rec.add_rows(*(a[:rows] for a in out[:4]), measured_force=out[5][:rows])
+            self.rec.add_rows(out[0][:rows], out[1][:rows], out[2][:rows], out[3][:rows],
+                              measured_force=out[5][:rows])
             ck.record_telemetry(self.rec, out[0][:rows], out[4][:rows])
             self.info["control_samples"] += rows
             self.tau = ck.u.copy()
@@ -454,7 +430,8 @@ class _Run:
         if kind == "release":
             self.last_release = len(self.events) - 1
             self.max_gap_since_release = 0.0
-        self.rec.add(plant, self.t, self.y, self.tau, sample=False, measured_force=self.f_meas)
+        self.rec.add(plant, self.t, self.y, self.tau, sample=False,
+                     measured_force=self.fs.reading)
 
     def _close_release(self) -> None:
         """Give the last release its largest gap before the next onset (or the end)."""
@@ -519,7 +496,7 @@ class _Run:
             info["steps"] = int(ctr[0])
             info["rejected_steps"] = int(ctr[1])
             info["velocity_reversals"] = int(ctr[2])
-        info["force_sensor_saturated_samples"] = int(self.fs_state[3])
+        info.update(self.fs.info())
         info["compile_time_s"] = 0.0 if self.clock is None else self.clock.seconds
         info["wall_time_s"] = self._elapsed()
         info["rhs_evaluations"] = self.plant.evaluations + int(ctr[3])
@@ -562,18 +539,6 @@ def _compiled_loop_arrays(
         np.zeros((rows, 3)),
     )
     return noise, out
-
-
-def _spec_info(spec: ForceSensorSpec) -> dict[str, Any]:
-    """The sensor's parameters as JSON data for ``result.info["force_sensor"]``."""
-    bias = spec.bias_N
-    return {
-        "noise_std_N": spec.noise_std_N,
-        "bias_N": list(bias) if isinstance(bias, tuple) else bias,
-        "range_N": spec.range_N,
-        "cutoff_hz": spec.cutoff_hz,
-        "seed": spec.seed,
-    }
 
 
 def _replace_gap(e: ContactEvent, gap: float) -> ContactEvent:
