@@ -195,6 +195,29 @@ def test_measured_force_round_trips_through_a_result_file(slider: RobotModel,
     assert back.info["force_sensor"]["noise_std_N"] == 0.2
 
 
+def test_a_version_1_result_file_loads_with_zeros_a_version_2_needs_the_array(
+        slider: RobotModel, tmp_path: Path) -> None:
+    """Format 1 had no measured_force: it loads as zeros; a format-2 file without it is refused."""
+    import json
+
+    from pegasus.errors import ResultError
+
+    res, _ = _run(slider, ForceSensorSpec(bias_N=1.0), duration=0.02)
+    with np.load(res.save(tmp_path / "r.npz"), allow_pickle=False) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    header = json.loads(str(arrays["__pegasus_result__"]))
+    assert header["format_version"] == 2
+    del arrays["measured_force"]
+    np.savez_compressed(tmp_path / "v2.npz", **arrays)
+    with pytest.raises(ResultError, match="measured_force"):
+        load_result(tmp_path / "v2.npz", robot=slider)
+    arrays["__pegasus_result__"] = np.array(json.dumps({**header, "format_version": 1}))
+    np.savez_compressed(tmp_path / "v1.npz", **arrays)
+    old = load_result(tmp_path / "v1.npz", robot=slider)
+    np.testing.assert_array_equal(old.measured_force, np.zeros((len(res.t), 3)))
+    np.testing.assert_array_equal(old.q, res.q)
+
+
 def test_force_panel_draws_the_reading_dashed_beside_the_true_force(slider: RobotModel) -> None:
     from matplotlib.figure import Figure
 
