@@ -1,8 +1,9 @@
 """Scenarios: one typed, validated TOML file per experiment, and the runner.
 
 A scenario holds every number of a run: the robot, the wall, the initial posture, the desired
-force, friction, the controller and its gains, the H-infinity design, the disturbances and the
-simulation settings. Keys carry their unit in the name; angles are in degrees in the file
+force, friction, the controller and its gains, the H-infinity design, the disturbances, the
+tip force sensor (the optional ``[force_sensor]``: without it, no sensor) and the simulation
+settings. Keys carry their unit in the name; angles are in degrees in the file
 (``_deg`` keys) and converted to radians when parsed: radians inside. An unknown section or
 key, a wrong type or a non-finite number raises `ScenarioError` naming the key and the valid
 ones. The paper's scenario ships with the package (`paper_scenario`); its choices are argued in
@@ -32,6 +33,7 @@ from pegasus.scenario.sections import (
     MODES,
     ControllerSpec,
     DisturbanceSpec,
+    ForceSensorSection,
     FrictionSpec,
     HinfSpec,
     InitialSpec,
@@ -53,6 +55,7 @@ __all__ = [
     "ControllerSpec",
     "HinfSpec",
     "DisturbanceSpec",
+    "ForceSensorSection",
     "Scenario",
     "bundled_scenarios",
     "scenario_path",
