@@ -1,7 +1,7 @@
 """The force sensor's sample, written once: the compiled loop, the Python loop and `ForceSensor`.
 
 What: `_k_force_sensor` is one reading of the tip force sensor of
-`pegasus.dynamics.force_sensor` (its docstring gives the model and the order of the steps):
+`pegasus.dynamics.force_sensor` (its docstring gives the model and the order of the steps)::
 
     y_k = x_k (filter state; u_k itself without a filter),  x_{k+1} = u_k + a (x_k - u_k),
     r_k = clip(y_k + b + w_k, -range, range)      per axis,
@@ -12,7 +12,7 @@ with u_k the true force at sample k [N], a = exp(-2 pi f_c Ts) the filter's pole
 Why one function: the compiled sample loop (`pegasus.integration.kernels._k_samples`) calls
 it as a numba kernel, the Python loop of `pegasus.simulate` (a Python controller, the
 "reference" method) and `pegasus.dynamics.force_sensor.ForceSensor` call the same function
-as Python; the paths cannot drift apart. Its operations (+, -, *, comparisons) are exact
+as Python; the paths cannot drift apart. Its operations (``+``, ``-``, ``*``, comparisons) are exact
 IEEE operations in both, so both give the same readings bit for bit
 (`tests/test_force_sensor_sim.py`).
 
