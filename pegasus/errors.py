@@ -155,5 +155,14 @@ class SensorError(ParameterError):
         super().__init__(f"{key}: {message}")
 
 
+class ForceSensorRequired(ParameterError):
+    """A controller reads the measured force and the run has no force sensor.
+
+    The controller declares it with `Controller.reads_force`. The fix: pass
+    ``force_sensor=ForceSensorSpec()`` (the scenario section ``[force_sensor]``), or choose a
+    controller that does not read the force.
+    """
+
+
 class StudyError(ParameterError):
     """A study's grid (controllers, wall errors, stiffnesses, durations) is invalid."""

@@ -78,6 +78,7 @@ class RecordBlock(NamedTuple):
         tau: torques held from each sample [N m], shape (rows, n).
         info: sample information (layout above), shape (rows, SAMPLE_INFO_SIZE).
         telemetry: the law's telemetry row, shape (rows, n_telemetry).
+        measured_force: the force sensor's reading the law got [N], shape (rows, 3).
     """
 
     t: FloatArray
@@ -85,3 +86,4 @@ class RecordBlock(NamedTuple):
     tau: FloatArray
     info: FloatArray
     telemetry: FloatArray
+    measured_force: FloatArray

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from pegasus.control.base import Controller, Measurement
 from pegasus.control.compiled import Sample
+from pegasus.dynamics.force_sensor import ForceSensorSpec
 from pegasus.errors import (
     ShapeError,
     SimulationDiverged,
@@ -62,6 +63,7 @@ from pegasus.integration.run_support import (
     sample_time,
     state_problem,
 )
+from pegasus.integration.sensor_run import _SensorRun
 from pegasus.simulation_options import IntegratorOptions
 from pegasus.simulation_result import ContactEvent, SimulationResult
 
@@ -94,6 +96,7 @@ class _Run:
         duration: float,
         control_rate: float,
         sensor_noise: Signal | None,
+        force_sensor: ForceSensorSpec | None = None,
     ) -> None:
         n = plant.n
         self.plant, self.ctrl, self.opts, self.P = plant, ctrl, opts, P
@@ -139,7 +142,8 @@ class _Run:
 
         self.ck: _LawKernel | None = None  # the controller as a compiled law (the loop's door)
         self.noise = np.zeros((1, n))  # w0 at every sample, and the record blocks (_k_samples)
-        self.f_meas = np.zeros(3)  # the measured contact force the compiled loop gives a law
+        self.fs = _SensorRun(force_sensor, control_rate, self.n_samples)  # the force sensor
+        self.info.update(self.fs.info())
         self.out: RecordBlock | None = None
         n_state = 3 * n
         self.ctr = np.zeros(N_COUNTERS, dtype=np.int64)  # compiled: the step counters
@@ -190,7 +194,7 @@ class _Run:
             _, F_now, _ = plant.contact(q, v)
         else:
             F_now = float(self.sinfo[FORCE])
-        f_meas = F_now * plant.wn if plant.wall is not None else np.zeros(3)
+        f_meas = self.fs.read(k, F_now, plant.wn if plant.wall is not None else None)
         if k == 0:
             ctrl.reset(Measurement(t, q_meas, v.copy(), z.copy(), f_meas, self.Ts))
             if self.kern is not None and opts.compiled_controller:
@@ -217,7 +221,8 @@ class _Run:
         plant.tau = self.tau
         self.info["control_samples"] += 1
         self.rec.add(plant, t, y, self.tau,
-                     sample_info=self.sinfo if self.kern is not None else None)
+                     sample_info=self.sinfo if self.kern is not None else None,
+                     measured_force=self.fs.reading)
         if self.ck is not None:
             self.ck.record_telemetry(self.rec, np.array([t]), self.ck.tele[None, :])
         else:
@@ -384,11 +389,13 @@ class _Run:
                 ck.qm, self.t0, self.Ts, k_at, self.n_samples, self.t_end, self.h, self.h_max,
                 opts.rtol, opts.atol, opts.max_speed, self.in_contact,
                 self.max_gap_since_release, self.ctr, self._max_evals_left(), self.ws,
-                self.slice_steps, self.noise, self.sensor_noise is not None, self.f_meas, *out,
+                self.slice_steps, self.noise, self.sensor_noise is not None,
+                *self.fs.loop_args(), *out,
             )
             if not self.in_contact:
                 self.max_gap_since_release = mg
-            self.rec.add_rows(out.t[:rows], out.y[:rows], out.tau[:rows], out.info[:rows])
+            self.rec.add_rows(out.t[:rows], out.y[:rows], out.tau[:rows], out.info[:rows],
+                              measured_force=out.measured_force[:rows])
             ck.record_telemetry(self.rec, out.t[:rows], out.telemetry[:rows])
             self.info["control_samples"] += rows
             self.tau = ck.u.copy()
@@ -439,7 +446,8 @@ class _Run:
         if kind == "release":
             self.last_release = len(self.events) - 1
             self.max_gap_since_release = 0.0
-        self.rec.add(plant, self.t, self.y, self.tau, sample=False)
+        self.rec.add(plant, self.t, self.y, self.tau, sample=False,
+                     measured_force=self.fs.reading)
 
     def _close_release(self) -> None:
         """Give the last release its largest gap before the next onset (or the end)."""
@@ -485,6 +493,7 @@ class _Run:
             info["steps"] = int(ctr[STEPS])
             info["rejected_steps"] = int(ctr[REJECTED_STEPS])
             info["velocity_reversals"] = int(ctr[VELOCITY_REVERSALS])
+        info.update(self.fs.info())
         info["compile_time_s"] = 0.0 if self.clock is None else self.clock.seconds
         info["wall_time_s"] = self._elapsed()
         info["rhs_evaluations"] = self.plant.evaluations + int(ctr[RHS_EVALUATIONS])

@@ -52,6 +52,7 @@ def compiled_loop_arrays(
         tau=np.zeros((rows, n)),
         info=np.zeros((rows, SAMPLE_INFO_SIZE)),
         telemetry=np.zeros((rows, n_tele)),
+        measured_force=np.zeros((rows, 3)),
     )
     return noise, out
 
