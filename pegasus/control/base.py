@@ -52,6 +52,9 @@ class Controller(ABC):
     #: number of joints the controller drives
     n: int
 
+    #: True if the controller reads `Measurement.measured_force` (a run needs a force sensor)
+    reads_force: bool = False
+
     def reset(self, measurement: Measurement) -> None:  # noqa: B027 - optional hook
         """Initialise internal states from the first measurement."""
 

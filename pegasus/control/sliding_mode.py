@@ -24,6 +24,13 @@ asked (``switching="boundary-layer"``), as a labelled deviation from the paper.
 Modes (E18): ``"full"`` uses the true velocity and Dahl state (checks Theorem 1 and Lemma 1);
 ``"output"`` uses only the measured q: x3 from a filtered derivative, x4 from the Dahl model
 driven by it, as on the rig.
+
+Force feedback (``force_feedback="integral"``), an extension beyond the paper (off by
+default; docs/force-feedback.md): an outer loop on the measured normal force moves the set
+point along the model wall's normal, q_d,eff = q_d - J(q_d)^+ n delta with
+delta' = (k_I / k_model) (F_d - F_measured) while in contact, and the contact feed-forward
+uses the measured force instead of the model's spring (`_k_force_set_point`,
+`_k_force_feedforward` in `pegasus.integration.kernels_laws`).
 """
 
 from __future__ import annotations
@@ -46,6 +53,12 @@ from pegasus.observer.joint_state import JointStateEstimator
 
 FloatArray = NDArray[np.float64]
 Mode = Literal["full", "output"]
+
+#: default outer-loop gain k_I [1/s] of force feedback (chosen by measurement:
+#: docs/force-feedback.md, "The gain")
+DEFAULT_FORCE_INTEGRAL_GAIN = 10.0
+#: default contact threshold F_on [N] of force feedback: below it the integrator holds
+DEFAULT_FORCE_CONTACT_THRESHOLD = 1.0
 
 
 class Attenuator(Protocol):
@@ -197,7 +210,21 @@ class SlidingModeController(Controller):
             ablation) or "none".
         printed_law: use the law exactly as printed (nu = mu = 1 inside the bracket, E15)
             as an ablation.
+        force_feedback: "none" (the paper) or "integral": the outer force loop, an
+            extension beyond the paper (module docstring); it reads
+            `Measurement.measured_force` (``reads_force``) and needs ``wall`` and
+            ``force_ref``, and runs only in the compiled law (`_k_smc`).
+        force_integral_gain: k_I [1/s] > 0 of the outer loop, normalised by the model's
+            stiffness: delta' = (k_I / k_model) (F_d - F) [m/s], so the force loop's pole
+            is k_I k_true / k_model [1/s] (k_I itself with the exact k).
+        force_ref: F_d [N] >= 0, the desired normal force (force feedback only).
+        force_contact_threshold: F_on [N] > 0: the integrator holds while the measured
+            normal force is below it (anti-windup out of contact).
+        force_feedforward: with force feedback, the contact feed-forward from the
+            "measured" force (default) or from the "model" wall (the paper's).
     """
+
+    reads_force: bool = False
 
     def __init__(
         self,
@@ -215,6 +242,11 @@ class SlidingModeController(Controller):
         velocity_bandwidth: float = 300.0,
         contact_feedforward: Literal["jacobian", "printed", "none"] = "jacobian",
         printed_law: bool = False,
+        force_feedback: Literal["none", "integral"] = "none",
+        force_integral_gain: float = DEFAULT_FORCE_INTEGRAL_GAIN,
+        force_ref: float | None = None,
+        force_contact_threshold: float = DEFAULT_FORCE_CONTACT_THRESHOLD,
+        force_feedforward: Literal["measured", "model"] = "measured",
     ) -> None:
         self.robot = robot
         self.n = robot.n
@@ -262,6 +294,53 @@ class SlidingModeController(Controller):
         self._att_seen: Attenuator | None = None
         self._att_fast: Callable[[FloatArray], FloatArray] | None = None
         self._kernel: Any = None  # the compiled law `kernels._k_smc`, packed at reset
+        self._init_force_feedback(force_feedback, force_integral_gain, force_ref,
+                                  force_contact_threshold, force_feedforward)
+
+    def _init_force_feedback(self, mode: str, gain: float, force_ref: float | None,
+                             threshold: float, feedforward: str) -> None:
+        """Validate and store the force-loop options (`force_feedback` and its keywords)."""
+        if mode not in ("none", "integral"):
+            raise ParameterError(
+                f"force_feedback must be 'none' (the paper) or 'integral', got {mode!r}")
+        if feedforward not in ("measured", "model"):
+            raise ParameterError(
+                f"force_feedforward must be 'measured' or 'model', got {feedforward!r}")
+        if isinstance(gain, bool) or not (isinstance(gain, int | float) and math.isfinite(gain)
+                                          and gain >= 0):
+            raise ParameterError(
+                f"force_integral_gain must be a finite number >= 0 1/s, got {gain!r}")
+        if isinstance(threshold, bool) or not (isinstance(threshold, int | float)
+                                               and math.isfinite(threshold) and threshold > 0):
+            raise ParameterError(
+                f"force_contact_threshold must be a finite number > 0 N, got {threshold!r}")
+        self.force_feedback = mode
+        self.force_integral_gain = float(gain)
+        self.force_contact_threshold = float(threshold)
+        self.force_feedforward = feedforward
+        self.force_ref = None if force_ref is None else float(force_ref)
+        self.force_offset = 0.0  # delta [m], the outer loop's state
+        self.set_point_direction = np.zeros(self.n)
+        self.normal_row = np.zeros(self.n)
+        self.reads_force = mode == "integral"
+        if mode == "none":
+            return
+        if gain <= 0:
+            raise ParameterError(
+                "force_feedback='integral' needs force_integral_gain > 0 1/s "
+                f"(got {gain!r}); use force_feedback='none' for no force loop")
+        if self.force_ref is None or not (math.isfinite(self.force_ref)
+                                          and self.force_ref >= 0):
+            raise ParameterError(
+                "force_feedback='integral' needs force_ref = F_d, a finite force >= 0 N, "
+                f"got {force_ref!r}")
+        if self.wall is None or not self.wall.stiffness > 0:
+            raise ParameterError(
+                "force_feedback='integral' needs the controller's wall model (wall=, with "
+                "stiffness > 0): its normal is the force's direction and k_model scales the gain")
+        J = self.robot.tip_jacobian(self.q_d)
+        self.set_point_direction = np.linalg.pinv(J) @ np.asarray(self.wall.n, dtype=float)
+        self.normal_row = J.T @ np.asarray(self.wall.n, dtype=float)
 
     # ----------------------------------------------------------------------------------
     def reset(self, measurement: Measurement) -> None:
@@ -273,9 +352,19 @@ class SlidingModeController(Controller):
         self.eta = self._nu * self.x1 + self._mu * (q - self.q_d) + x3
         if self.attenuator is not None:
             self.attenuator.reset(q)
+        self.force_offset = 0.0
         from pegasus.integration.controller_params import _SmcKernel
 
         self._kernel = _SmcKernel.pack(self)
+        if self.force_feedback == "integral" and self._kernel is None:
+            self._refuse_python_force_feedback()
+
+    def _refuse_python_force_feedback(self) -> None:
+        raise ParameterError(
+            "force_feedback='integral' runs only in the compiled law (_k_smc), which does "
+            "not implement this controller (contact_feedforward='printed', an attenuator "
+            "other than a plain HinfObserver with g1='linear', a subclass, or a robot the "
+            "kernels do not support); use force_feedback='none' for this variant")
 
     def sliding_surface(self, x2: FloatArray, x3: FloatArray) -> FloatArray:
         """S = nu x1 + mu x2 + x3 - eta (12) [rad/s], shape (n,), with the current x1, eta."""
@@ -318,8 +407,11 @@ class SlidingModeController(Controller):
         attenuator other than a plain `HinfObserver` with the linear g1 (the nonlinear g1
         ablation, a user's attenuator), subclasses, and robots the compiled kernels do not
         support. The measurement is validated once here (finite, shape (n,)); the model and
-        the observers are then called through their unchecked private methods.
+        the observers are then called through their unchecked private methods. Force
+        feedback is not implemented here: a `ParameterError`.
         """
+        if self.force_feedback == "integral":
+            self._refuse_python_force_feedback()
         n = self.n
         robot = self.robot
         q = _measured("measurement.q", measurement.q, n)

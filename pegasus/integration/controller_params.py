@@ -8,7 +8,8 @@ attenuator of eqs 35-36 and the output-feedback estimators); every other control
 Python. `_LawKernel` holds what the loop passes to the law: the law, its parameters (a named
 tuple), its state array and its telemetry row. For the paper's law (`_SmcKernel`) the
 controller object stays the owner of the state: it is reset in Python, packed into
-`SmcParams` and the state array [x1, eta, q_prev, v_hat, z_hat, xi] (7 n,), advanced by the
+`SmcParams` and the state array [x1, eta, q_prev, v_hat, z_hat, xi, delta] (7 n + 1,),
+advanced by the
 kernel, and written back (`store`) when the run ends, so after `simulate` the object is
 exactly where the Python path would have left it (to rounding).
 """
@@ -26,6 +27,8 @@ from pegasus.integration.plant import _Plant
 FloatArray = NDArray[np.float64]
 
 TELEMETRY_KEYS = ("s", "u_inf", "x3_hat", "x4_hat", "contact_force_model")
+#: telemetry of the force loop (force feedback on the paper's law): delta [m], F_d - F [N]
+FORCE_LOOP_KEYS = ("force_offset_m", "force_error_N")
 
 
 def split_telemetry(rows: FloatArray, n: int) -> dict[str, FloatArray]:
@@ -50,7 +53,17 @@ class SmcParams(NamedTuple):
     dahl_sigma1, dahl_coulomb (n,) of the Dahl estimate. The attenuator's exact ZOH
     matrices Ad (2n, 2n), Bd (2n, n) and its output Ck (n, 2n). plant: the controller's
     robot packed for the kernels (`pegasus.integration.kernel_params`). The remaining
-    fields are scratch the law overwrites, and telemetry (4 n + 1,): [s, u_inf, x3, x4, F].
+    fields up to telemetry are scratch the law overwrites, and telemetry (4 n + 1,):
+    [s, u_inf, x3, x4, F], or (4 n + 3,) with [delta, F_d - F] appended under force
+    feedback.
+
+    Force feedback (an extension beyond the paper, `_k_force_set_point`): force_integral
+    (on), measured_feedforward (tau_c from the measured force), force_ref F_d [N],
+    force_gain g = k_I / k_model [m / (N s)], force_threshold F_on [N] (the integrator holds
+    below it), set_point_direction d = J(q_d)^+ n [rad/m] (n,), normal_row w = J(q_d)^T n
+    [m/rad] (n,) and seek_distance F_on / k_model [m] (the integrator runs out of contact
+    only with the tip that close to its set point); scratch set_point,
+    attenuator_set_point (n,) and force_loop (2,): [delta, e_F].
     """
 
     plant: Any
@@ -103,6 +116,17 @@ class SmcParams(NamedTuple):
     tip_jacobian: FloatArray
     xi_next: FloatArray
     telemetry: FloatArray
+    force_integral: bool
+    measured_feedforward: bool
+    force_ref: float
+    force_gain: float
+    force_threshold: float
+    set_point_direction: FloatArray
+    normal_row: FloatArray
+    seek_distance: float
+    set_point: FloatArray
+    attenuator_set_point: FloatArray
+    force_loop: FloatArray
 
 
 class PdParams(NamedTuple):
@@ -219,20 +243,44 @@ def _model_scratch(n: int) -> dict[str, Any]:
     )
 
 
+def _force_loop_fields(ctrl: Any, wall: Any, n: int) -> dict[str, Any]:
+    """The force-feedback fields of `SmcParams` (zeros when the loop is off)."""
+    on = ctrl.force_feedback == "integral"
+    return dict(
+        force_integral=on,
+        measured_feedforward=on and ctrl.force_feedforward == "measured",
+        force_ref=float(ctrl.force_ref) if on else 0.0,
+        force_gain=float(ctrl.force_integral_gain / wall.stiffness) if on else 0.0,
+        force_threshold=float(ctrl.force_contact_threshold),
+        set_point_direction=np.array(ctrl.set_point_direction, dtype=float),
+        normal_row=np.array(ctrl.normal_row, dtype=float),
+        seek_distance=float(ctrl.force_contact_threshold / wall.stiffness) if on else 0.0,
+        set_point=np.zeros(n), attenuator_set_point=np.zeros(n), force_loop=np.zeros(2),
+    )
+
+
 class _SmcKernel(_LawKernel):
     """A SlidingModeController packed for `_k_smc`, or `pack` returns None."""
 
     def __init__(self, ctrl: Any, params: SmcParams) -> None:
         from pegasus.integration.kernels import _compiled
 
-        super().__init__(_compiled()["_k_smc"], params, np.zeros(7 * ctrl.n),
+        super().__init__(_compiled()["_k_smc"], params, np.zeros(7 * ctrl.n + 1),
                          params.telemetry, ctrl.n)
         self.ctrl = ctrl
         self.attenuator = ctrl.attenuator  # the attenuator packed (its matrices are in params)
 
     def record_telemetry(self, rec: Any, t: FloatArray, rows: FloatArray) -> None:
-        """The law's row layout [s, u_inf, x3_hat, x4_hat, F] (`split_telemetry`)."""
-        rec.add_telemetry_rows(t, rows)
+        """The law's row layout [s, u_inf, x3_hat, x4_hat, F] (`split_telemetry`).
+
+        With force feedback the two last columns, [delta, F_d - F], are recorded as
+        `FORCE_LOOP_KEYS`.
+        """
+        w = 4 * self.n + 1
+        rec.add_telemetry_rows(t, rows[:, :w])
+        if rows.shape[1] > w:
+            rec.add_telemetry_extra(
+                {k: rows[:, w + j : w + j + 1] for j, k in enumerate(FORCE_LOOP_KEYS)})
 
     @staticmethod
     def supported(ctrl: Any) -> bool:
@@ -291,7 +339,9 @@ class _SmcKernel(_LawKernel):
             Ad=Ad, Bd=Bd, Ck=Ck,
             x2=np.zeros(n), x3=np.zeros(n), x4=np.zeros(n), u_inf=np.zeros(n), s=np.zeros(n),
             switch=np.zeros(n), **_model_scratch(n),
-            xi_next=np.zeros(2 * n), telemetry=np.zeros(4 * n + 1),
+            xi_next=np.zeros(2 * n),
+            telemetry=np.zeros(4 * n + (3 if ctrl.force_feedback == "integral" else 1)),
+            **_force_loop_fields(ctrl, wall, n),
         )
         k = cls(ctrl, params)
         k.load()
@@ -309,10 +359,15 @@ class _SmcKernel(_LawKernel):
                 cs[4 * n : 5 * n] = est._dahl._z
         if c.attenuator is not None:
             cs[5 * n : 7 * n] = c.attenuator._xi
+        cs[7 * n] = c.force_offset
 
     def telemetry(self) -> dict[str, FloatArray]:
         """The last sample's telemetry, as `SlidingModeController.telemetry` gives it."""
-        return split_telemetry(self.tele, self.n)
+        w = 4 * self.n + 1
+        out = split_telemetry(self.tele[:w], self.n)
+        for j, key in enumerate(FORCE_LOOP_KEYS[: self.tele.shape[0] - w]):
+            out[key] = self.tele[w + j : w + j + 1].copy()
+        return out
 
     def store(self) -> None:
         """Write cs and the last telemetry back into the controller object."""
@@ -326,6 +381,7 @@ class _SmcKernel(_LawKernel):
                 est._dahl._z = cs[4 * n : 5 * n].copy()
         if c.attenuator is not None:
             c.attenuator._xi = cs[5 * n : 7 * n].copy()
+        c.force_offset = float(cs[7 * n])
         c._tele = self.telemetry()
 
 

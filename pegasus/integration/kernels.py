@@ -42,6 +42,8 @@ from pegasus.integration.kernels_laws import (  # noqa: F401
     _k_dahl_estimate,
     _k_estimate,
     _k_filtered_difference,
+    _k_force_feedforward,
+    _k_force_set_point,
     _k_model_terms,
     _k_pd,
     _k_sign,
@@ -416,7 +418,7 @@ _KERNEL_NAMES = (
     "_k_rot", "_k_fk", "_k_tip",
     "_k_tip_jacobian", "_k_contact_u", "_k_bodies", "_k_aba", "_k_nle", "_k_crba", "_k_sign",
     "_k_filtered_difference", "_k_dahl_estimate", "_k_attenuator",
-    "_k_estimate", "_k_model_terms", "_k_smc", "_k_ct", "_k_pd", "_k_rhs", "_k_sample_info",
+    "_k_estimate", "_k_model_terms", "_k_force_set_point", "_k_force_feedforward", "_k_smc", "_k_ct", "_k_pd", "_k_rhs", "_k_sample_info",
     "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_interval", "_k_samples",
 
     "_k_check",
@@ -428,7 +430,8 @@ _KERNEL_MODULES = ("pegasus.integration.kernels_spatial", "pegasus.integration.k
 _INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_force_act", "_k_motion_inv",
            "_k_rot_block", "_k_add_congruence",
            "_k_base_acceleration", "_k_rot", "_k_tip", "_k_rhs", "_k_gap", "_k_estimate",
-           "_k_model_terms", "_k_filtered_difference", "_k_dahl_estimate", "_k_attenuator")
+           "_k_model_terms", "_k_filtered_difference", "_k_dahl_estimate", "_k_attenuator",
+           "_k_force_set_point", "_k_force_feedforward")
 
 
 

@@ -3,7 +3,9 @@
 The paper's law `_k_smc` (eqs 12-13 with the attenuator of eqs 35-36), the computed-torque
 and PD baselines (`_k_ct`, `_k_pd`), and the pieces they share: the estimators
 (`_k_filtered_difference`, `_k_dahl_estimate`, `_k_estimate`), the attenuator
-(`_k_attenuator`) and the controller's model terms (`_k_model_terms`). Each has the door
+(`_k_attenuator`) and the controller's model terms (`_k_model_terms`); the force feedback
+on the paper's law, an extension beyond the paper (`_k_force_set_point`,
+`_k_force_feedforward`; docs/force-feedback.md). Each has the door
 signature of `pegasus.control.compiled` where it is a law. Valid (slow) Python;
 `pegasus.integration.kernels._compiled` compiles them.
 """
@@ -163,21 +165,108 @@ def _k_model_terms(p: Any, q: Any, x3: Any) -> float:
     return F
 
 
+def _k_force_set_point(p: Any, m: Any, fs: Any) -> None:
+    """The force loop's set point for this sample, then one step of its integrator.
+
+    An extension beyond the paper (docs/force-feedback.md), off unless p.force_integral:
+
+        F = m.measured_force . n            (n: the model wall's outward normal) [N]
+        e_F = F_d - F                                                                [N]
+        q_d,eff = q_d - d delta,   d = J(q_d)^+ n                           [rad], (n,)
+        delta <- delta + Ts g e_F   while F >= F_on,   g = k_I / k_model   [m / (N s)]
+
+    delta [m] (fs[0]) is how far the set point's tip is moved into the wall (along -n) beyond
+    the model's; the attenuator's reference moves with it. Anti-windup: below the contact
+    threshold F_on [N] (out of contact) delta is held while the tip is farther than
+    p.seek_distance = F_on / k_model [m] outside its set point along n (the normal distance
+    w . (q - q_d,eff), w = J(q_d)^T n [m/rad]): the arm is still on its way. Out of contact
+    with the tip at its set point, the wall is farther than the model's, and delta grows at
+    g F_d (the set point creeps into the wall until it is found). Writes p.set_point and
+    p.attenuator_set_point (n,) (used by the law at this sample, with delta before the
+    step, as x1 and eta) and p.force_loop (2,): [delta, e_F] of this sample. Off: the
+    set points are q_d and the attenuator's q_d.
+    """
+    n = p.q_d.shape[0]
+    sp, asp = p.set_point, p.attenuator_set_point
+    if not p.force_integral:
+        for i in range(n):
+            sp[i] = p.q_d[i]
+            asp[i] = p.attenuator_q_d[i]
+        return
+    wn = p.wall_normal
+    F = 0.0
+    for r in range(3):
+        F += m.measured_force[r] * wn[r]
+    e = p.force_ref - F
+    delta = fs[0]
+    d = p.set_point_direction
+    for i in range(n):
+        sp[i] = p.q_d[i] - d[i] * delta
+        asp[i] = p.attenuator_q_d[i] - d[i] * delta
+    p.force_loop[0] = delta
+    p.force_loop[1] = e
+    gap = 0.0  # the tip's normal distance outside its set point [m] (linearised at q_d)
+    for i in range(n):
+        gap += p.normal_row[i] * (m.q[i] - sp[i])
+    if gap > p.seek_distance:  # the tip is still on its way to the set point: hold
+        return
+    if F < p.force_threshold:  # out of contact, at the set point: seek at the rate of F_on
+        e_rate = p.force_threshold
+    else:  # in contact: |delta'| <= g F_d
+        e_rate = min(max(e, -p.force_ref), p.force_ref)
+    fs[0] = delta + p.integrator_ts * p.force_gain * e_rate
+
+
+def _k_force_feedforward(p: Any, m: Any) -> None:
+    """With force feedback, the contact feed-forward from the measured force (extension).
+
+    tau_c = J(q)^T f_meas [N m] (n,) into p.tau_c, replacing the model's J^T k_model
+    (delta - dx0) n: the measured force is what the model term estimates, and with it the
+    feed-forward's slope is the real wall's, so a stiffness overestimated in the model no
+    longer leaves the net negative spring (k_model - k) that drives the arm into the wall
+    (docs/force-feedback.md). Needs the controller's kinematics at q (`_k_model_terms`
+    first). Nothing unless p.force_integral and p.measured_feedforward.
+    """
+    if not (p.force_integral and p.measured_feedforward):
+        return
+    plant = p.plant
+    n = p.q_d.shape[0]
+    f = m.measured_force
+    tc, J, Jp, tip = p.tau_c, p.tip_jacobian_urdf, p.tip_jacobian, p.tip
+    _k_tip(plant, tip)
+    _k_tip_jacobian(plant, tip, J)
+    if plant.identity:
+        for r in range(3):
+            for i in range(n):
+                Jp[r, i] = J[r, i]
+    else:
+        _mm_into(J, plant.T, Jp)
+    for i in range(n):
+        acc = 0.0
+        for r in range(3):
+            acc += Jp[r, i] * f[r]
+        tc[i] = acc
+
+
 def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
     """One sample of `SlidingModeController.torque` (law 13, observers 35-36) into u (n,).
 
     The compiled law's door signature (`pegasus.control.compiled`): p, the law's named
     parameters (`pegasus.integration.controller_params.SmcParams`: gains, options, the
     controller's model ``p.plant``, observer matrices, scratch, telemetry); state
-    [x1, eta, q_prev, v_hat, z_hat, xi] (7 n,), advanced in place; m, the sample
+    [x1, eta, q_prev, v_hat, z_hat, xi, delta] (7 n + 1,), advanced in place; m, the sample
     (`pegasus.control.compiled.Sample`: m.q measured positions [rad], m.v, m.z true velocity
-    and Dahl state, read in full mode only). Writes p.telemetry (4 n + 1,):
-    [s, u_inf, x3, x4, model contact force F]. Same equations in the same order as the
-    Python controller, so the same torque to rounding.
+    and Dahl state, read in full mode only; m.measured_force with force feedback only).
+    Writes p.telemetry (4 n + 1,): [s, u_inf, x3, x4, model contact force F], and with
+    force feedback (4 n + 3,): [..., delta, F_d - F_measured]. Same equations in the same
+    order as the Python controller, so the same torque to rounding. With force feedback
+    (`_k_force_set_point`, an extension) q_d is the moved set point.
     """
     q = m.q
     n = q.shape[0]
-    qd, lam, mu, nu, beta, sigma0, phi = p.q_d, p.lambda_, p.mu, p.nu, p.beta, p.sigma0, p.phi
+    _k_force_set_point(p, m, state[7 * n : 7 * n + 1])
+    qd, lam, mu, nu, beta, sigma0, phi = (p.set_point, p.lambda_, p.mu, p.nu, p.beta,
+                                          p.sigma0, p.phi)
     x2, x3, x4, uinf, s, sw, inner = p.x2, p.x3, p.x4, p.u_inf, p.s, p.switch, p.inner
     hp, tc, Mt = p.h, p.tau_c, p.M
     tele = p.telemetry
@@ -192,7 +281,7 @@ def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
     _k_estimate(p, m, qprev, vh, zh)
     # u_inf = Ck xi, then xi <- Ad xi + Bd (q - q_d) (eq 35-36, exact ZOH)
     if p.has_attenuator:
-        _k_attenuator(p.Ck, p.Ad, p.Bd, p.attenuator_q_d, q, xi, p.xi_next, uinf)
+        _k_attenuator(p.Ck, p.Ad, p.Bd, p.attenuator_set_point, q, xi, p.xi_next, uinf)
     else:
         for i in range(n):
             uinf[i] = 0.0
@@ -209,6 +298,7 @@ def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
         if p.beta_in_acceleration:
             inner[i] = inner[i] + beta[i] * sw[i]
     F = _k_model_terms(p, q, x3)
+    _k_force_feedforward(p, m)
     for i in range(n):
         acc = 0.0
         for c in range(n):
@@ -225,6 +315,9 @@ def _k_smc(p: Any, state: Any, m: Any, u: Any) -> None:
         tele[2 * n + i] = x3[i]
         tele[3 * n + i] = x4[i]
     tele[4 * n] = F
+    if p.force_integral:
+        tele[4 * n + 1] = p.force_loop[0]
+        tele[4 * n + 2] = p.force_loop[1]
 
 
 def _k_ct(p: Any, state: Any, m: Any, u: Any) -> None:

@@ -123,6 +123,11 @@ class _Recorder:
         for k, rows in columns.items():
             self.tele.setdefault(k, []).extend(np.array(rows, dtype=float, copy=True))
 
+    def add_telemetry_extra(self, columns: dict[str, FloatArray]) -> None:
+        """More named columns for the rows just added (their times are added already): (K, m)."""
+        for k, col in columns.items():
+            self.tele.setdefault(k, []).extend(np.array(col, dtype=float, copy=True))
+
     def add_telemetry_row(self, t: float, row: FloatArray) -> None:
         """Telemetry of the compiled controller: [s, u_inf, x3_hat, x4_hat, F] (4 n + 1,)."""
         self.add_telemetry_rows(np.array([t]), row[None, :])

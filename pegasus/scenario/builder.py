@@ -191,6 +191,11 @@ def build(
             velocity_bandwidth=cs.velocity_bandwidth_rad_s,
             contact_feedforward=cs.contact_feedforward,  # type: ignore[arg-type]
             printed_law=cs.printed_law,
+            force_feedback=cs.force_feedback,  # type: ignore[arg-type]
+            force_integral_gain=cs.force_integral_gain,
+            force_ref=ref.force_N,
+            force_contact_threshold=cs.force_contact_threshold_N,
+            force_feedforward=cs.force_feedforward,  # type: ignore[arg-type]
         )
     elif kind == "computed-torque":
         ctrl = ComputedTorqueController(

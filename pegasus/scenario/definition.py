@@ -231,6 +231,11 @@ class Scenario:
                 _choice, "controller.contact_feedforward", c.contact_feedforward,
                 ("jacobian", "printed", "none"),
             ),
+            functools.partial(_choice, "controller.force_feedback", c.force_feedback,
+                              ("none", "integral")),
+            functools.partial(_choice, "controller.force_feedforward", c.force_feedforward,
+                              ("measured", "model")),
+            self._check_force_feedback,
             functools.partial(_choice, "hinf.g1", h.g1, ("linear", "nonlinear")),
             functools.partial(_choice, "hinf.xi0", h.xi0, ("zero", "measured")),
             self._check_boundary_layer,
@@ -304,6 +309,28 @@ class Scenario:
                 f"hinf.gamma = {gamma!r} is above {MAX_GAMMA:g} (the synthesis "
                 "searches gamma up to there); omit it to use gamma_factor * gamma_min"
             )
+
+    def _check_force_feedback(self) -> None:
+        c = self.controller
+        gain, thr = c.force_integral_gain, c.force_contact_threshold_N
+        if not (math.isfinite(gain) and gain >= 0):
+            raise ScenarioError(
+                f"controller.force_integral_gain must be a finite number >= 0 1/s (k_I, the "
+                f"force loop's pole with the exact wall stiffness), got {gain!r}")
+        if not (math.isfinite(thr) and thr > 0):
+            raise ScenarioError(
+                f"controller.force_contact_threshold_N must be a finite number > 0 N (the "
+                f"force below which the force loop's integrator holds), got {thr!r}")
+        if c.force_feedback != "integral":
+            return
+        if gain <= 0:
+            raise ScenarioError(
+                "controller.force_feedback = 'integral' needs controller.force_integral_gain "
+                "> 0 1/s; set force_feedback = 'none' for no force loop")
+        if c.kind not in ("smc-hinf", "smc"):
+            raise ScenarioError(
+                f"controller.force_feedback = 'integral' is for the paper's law (kind "
+                f"'smc-hinf' or 'smc'), not {c.kind!r}; set force_feedback = 'none'")
 
     def _check_boundary_layer(self) -> None:
         c = self.controller

@@ -127,6 +127,13 @@ class ControllerSpec:
     ``model_stiffness_scale`` and ``model_wall_offset_m`` make the controller's wall model
     wrong (k_model = scale k, plane moved by the offset along -n, into the wall): the set
     point q_d and the feed-forward -tau_c use the model, the plant uses the true wall.
+
+    ``force_feedback`` = "none" (the paper) or "integral" (smc-hinf and smc only; an
+    extension beyond the paper, docs/force-feedback.md): an outer loop on the measured
+    force moves the set point until the force is F_d. ``force_integral_gain`` is its k_I
+    [1/s] (the force loop's pole with the exact stiffness), ``force_contact_threshold_N``
+    the force below which its integrator holds, ``force_feedforward`` the contact
+    feed-forward under force feedback ("measured" force or the "model" wall's spring).
     """
 
     kind: str = "smc-hinf"
@@ -162,6 +169,10 @@ class ControllerSpec:
     parallel_force_integral_gain_1_s: float = 5.0
     posture_stiffness_N_m_rad: float = 2.0
     posture_damping_N_m_s_rad: float = 0.5
+    force_feedback: str = "none"
+    force_integral_gain: float = 10.0
+    force_contact_threshold_N: float = 1.0
+    force_feedforward: str = "measured"
 
 
 @dataclass(frozen=True)

@@ -318,6 +318,7 @@ def cmd_rebounds(args: argparse.Namespace) -> int:
     grid = grid_from_options(
         controllers=_names(args.controllers),
         modes=_names(args.modes),
+        force_feedback=_names(args.force_feedback),
         stiffness_N_m=_floats(args.stiffness, "--stiffness"),
         approaches=_names(args.approaches),
         control_rates_hz=_floats(args.rates, "--rates"),
@@ -355,6 +356,9 @@ def add_robustness_command(subparsers: Any) -> None:
                    help="directory for robustness.csv, robustness.md and the per-error tables")
     p.add_argument("--controllers", metavar="LIST", help="default: every controller")
     p.add_argument("--modes", metavar="LIST", help="default: output")
+    p.add_argument("--force-feedback", metavar="LIST",
+                   help="none,integral (default both: the paper's law also with force "
+                   "feedback, rows smc-hinf+fi, smc+fi)")
     p.add_argument("--stiffness", metavar="LIST", help="true wall k [N/m], default: 1e3,1e4")
     p.add_argument("--offsets", metavar="LIST",
                    help="model wall offsets [m] (> 0: the wall is nearer than the model), "
@@ -375,6 +379,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     grid = grid_from_options(
         controllers=_names(args.controllers),
         modes=_names(args.modes),
+        force_feedback=_names(args.force_feedback),
         stiffness_N_m=_floats(args.stiffness, "--stiffness"),
         wall_offsets_m=_floats(args.offsets, "--offsets"),
         stiffness_scales=_floats(args.scales, "--scales"),

@@ -8,6 +8,9 @@ grid (`RobustnessGrid`) is
 
 * controller: every kind of `pegasus.scenario.CONTROLLERS` (read when the grid is made, so
   a controller added there is in the study);
+* force feedback: the paper's law (``smc-hinf``, ``smc``) also with
+  ``controller.force_feedback = "integral"`` (the extension of docs/force-feedback.md), a
+  row labelled ``smc-hinf+fi`` (``smc+fi``);
 * mode: ``output`` by default (only q measured, the rig);
 * true wall stiffness k [N/m]: 1e3 and 1e4 by default;
 * wall error, one at a time: the model plane offset by -5, -1, +1, +5 mm with the true k
@@ -18,7 +21,8 @@ grid (`RobustnessGrid`) is
 The wall errors are two `SweepSpec` grids (``offset``: controller x mode x k x offset;
 ``scale``: controller x mode x k x scale) run by `run_sweep` on one shared executor (a
 process pool, or dask with ``scheduler``), into ``DIR/robustness-offset.csv`` and
-``DIR/robustness-scale.csv``; ``DIR/robustness.csv`` joins them with a ``case`` column, and
+``DIR/robustness-scale.csv`` (and ``robustness-offset-fi.csv``, ``robustness-scale-fi.csv``
+for the force-feedback rows); ``DIR/robustness.csv`` joins them with a ``case`` column, and
 `summary_markdown` / `full_markdown` give the tables (also written to ``DIR/robustness.md``).
 Each run is the scenario's own duration (10 s for the paper): the final force is the mean
 over the scenario's last ``metrics_window_s``, as in ``pegasus compare``.
@@ -39,6 +43,9 @@ from pegasus.study._rows_io import number, write_rows_csv
 
 OFFSET_KEY = "controller.model_wall_offset_m"
 SCALE_KEY = "controller.model_stiffness_scale"
+FEEDBACK_KEY = "controller.force_feedback"
+FEEDBACK_KINDS = ("smc-hinf", "smc")
+"""The controllers that take ``controller.force_feedback = "integral"`` (the paper's law)."""
 TARGET_REL = 0.01
 """The force target of issue 13: the final force within 1 % of F_d."""
 
@@ -49,10 +56,13 @@ def _controllers() -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class RobustnessGrid:
-    """The study's axes (defaults: 4 controllers x 2 walls x 7 wall models = 56 runs).
+    """The study's axes (defaults: (7 controllers + 2 with force feedback) x 2 walls x 7 wall
+    models = 126 runs).
 
     Attributes:
         controllers: controller kinds (default: all of `pegasus.scenario.CONTROLLERS`).
+        force_feedback: "none" and/or "integral": with "integral", the kinds of
+            `FEEDBACK_KINDS` among ``controllers`` also run with force feedback.
         modes: "output" and/or "full" (default: output, the rig's).
         stiffness_N_m: true wall stiffnesses k > 0 [N/m].
         wall_offsets_m: model plane offsets [m] (finite, non-zero), with the true k.
@@ -63,6 +73,7 @@ class RobustnessGrid:
 
     controllers: tuple[str, ...] = field(default_factory=_controllers)
     modes: tuple[str, ...] = ("output",)
+    force_feedback: tuple[str, ...] = ("none", "integral")
     stiffness_N_m: tuple[float, ...] = (1e3, 1e4)
     wall_offsets_m: tuple[float, ...] = (-5e-3, -1e-3, 1e-3, 5e-3)
     stiffness_scales: tuple[float, ...] = (0.5, 2.0)
@@ -70,7 +81,8 @@ class RobustnessGrid:
     duration_s: float | None = None
 
     def __post_init__(self) -> None:
-        for name, valid in (("controllers", CONTROLLERS), ("modes", MODES)):
+        for name, valid in (("controllers", CONTROLLERS), ("modes", MODES),
+                            ("force_feedback", ("none", "integral"))):
             values = tuple(getattr(self, name))
             object.__setattr__(self, name, values)
             if not values:
@@ -98,6 +110,10 @@ class RobustnessGrid:
         object.__setattr__(self, "stiffness_scales", scales)
         if not (offs or scales or self.include_exact):
             raise StudyError("no wall model to run: give wall_offsets_m or stiffness_scales")
+        if self.force_feedback == ("integral",) and not self.feedback_controllers:
+            raise StudyError(
+                f"force_feedback 'integral' alone needs one of {', '.join(FEEDBACK_KINDS)} "
+                "among the controllers (the paper's law is the one with force feedback)")
         if self.duration_s is not None:
             d = _numbers("duration_s", (self.duration_s,))[0]
             if d <= 0:
@@ -113,10 +129,17 @@ class RobustnessGrid:
         return out
 
     @property
+    def feedback_controllers(self) -> tuple[str, ...]:
+        """The controllers run with force feedback (if "integral" is in ``force_feedback``)."""
+        return tuple(c for c in self.controllers if c in FEEDBACK_KINDS)
+
+    @property
     def runs(self) -> int:
         """Number of runs of the grid."""
-        return (len(self.controllers) * len(self.modes) * len(self.stiffness_N_m)
-                * len(self.cases))
+        rows = len(self.controllers) if "none" in self.force_feedback else 0
+        if "integral" in self.force_feedback:
+            rows += len(self.feedback_controllers)
+        return rows * len(self.modes) * len(self.stiffness_N_m) * len(self.cases)
 
 
 def _numbers(name: str, values: Sequence[Any]) -> tuple[float, ...]:
@@ -149,23 +172,37 @@ def robustness_specs(scenario: Scenario, grid: RobustnessGrid) -> dict[str, Any]
         axes["offset"] = (OFFSET_KEY, offsets)
     if grid.stiffness_scales:
         axes["scale"] = (SCALE_KEY, sorted(grid.stiffness_scales))
-    base = scenario.replace(**{OFFSET_KEY: 0.0, SCALE_KEY: 1.0})
+    base = scenario.replace(**{OFFSET_KEY: 0.0, SCALE_KEY: 1.0, FEEDBACK_KEY: "none"})
+    variants = []
+    if "none" in grid.force_feedback:
+        variants.append(("", list(grid.controllers), []))
+    if "integral" in grid.force_feedback and grid.feedback_controllers:
+        variants.append(("-fi", list(grid.feedback_controllers),
+                         [(FEEDBACK_KEY, ["integral"])]))
     specs = {}
-    for name, (key, values) in axes.items():
-        where = f"robustness ({name})"
-        params = tuple(
-            ParamSpec.parse(path, vals, "grid", where)
-            for path, vals in (
-                ("controller.kind", list(grid.controllers)),
-                ("controller.mode", list(grid.modes)),
-                ("wall.stiffness_N_m", list(grid.stiffness_N_m)),
-                (key, values),
+    for suffix, kinds, extra in variants:
+        for name, (key, values) in axes.items():
+            where = f"robustness ({name}{suffix})"
+            params = tuple(
+                ParamSpec.parse(path, vals, "grid", where)
+                for path, vals in (
+                    ("controller.kind", kinds),
+                    *extra,
+                    ("controller.mode", list(grid.modes)),
+                    ("wall.stiffness_N_m", list(grid.stiffness_N_m)),
+                    (key, values),
+                )
             )
-        )
-        spec = SweepSpec(base, params, "grid", duration_s=grid.duration_s, source=where)
-        spec.validate_points()
-        specs[name] = spec
+            spec = SweepSpec(base, params, "grid", duration_s=grid.duration_s, source=where)
+            spec.validate_points()
+            specs[name + suffix] = spec
     return specs
+
+
+def controller_label(row: dict[str, Any]) -> str:
+    """A row's controller: its kind, with ``+fi`` for force feedback (``smc-hinf+fi``)."""
+    kind = str(row["controller.kind"])
+    return kind + "+fi" if row.get(FEEDBACK_KEY) == "integral" else kind
 
 
 @dataclass
@@ -254,7 +291,7 @@ def _joined_row(r: dict[str, Any]) -> dict[str, Any]:
     err, ref = number(r.get("force_error_N")), number(r.get("force_ref_N"))
     pct = None if err is None or not ref else 100.0 * err / ref
     lead = {"case": case_label(off, scale), OFFSET_KEY: off, SCALE_KEY: scale,
-            "force_error_pct": pct}
+            FEEDBACK_KEY: r.get(FEEDBACK_KEY) or "none", "force_error_pct": pct}
     return {**lead, **{k: v for k, v in r.items() if k not in lead}}
 
 
@@ -269,8 +306,7 @@ def within_target(row: dict[str, Any]) -> bool:
 def _groups(rows: Sequence[dict[str, Any]]) -> dict[tuple[str, str, float], list[dict[str, Any]]]:
     out: dict[tuple[str, str, float], list[dict[str, Any]]] = {}
     for r in rows:
-        key = (str(r["controller.kind"]), str(r["controller.mode"]),
-               float(r["wall.stiffness_N_m"]))
+        key = (controller_label(r), str(r["controller.mode"]), float(r["wall.stiffness_N_m"]))
         out.setdefault(key, []).append(r)
     return out
 
