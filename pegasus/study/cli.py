@@ -367,6 +367,9 @@ def add_robustness_command(subparsers: Any) -> None:
                    help="model stiffness / true stiffness, default: 0.5,2")
     p.add_argument("--duration", type=float, metavar="S",
                    help="per run [s], default: the scenario's (10 s for the paper)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a field of the base scenario, e.g. --set "
+                   "controller.force_integral_gain=5; repeatable")
     _add_study_run_options(p)
     p.set_defaults(func=cmd_robustness)
 
@@ -385,8 +388,13 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         stiffness_scales=_floats(args.scales, "--scales"),
         duration_s=args.duration,
     )
+    scenario = load_scenario(args.scenario)
+    if args.set:
+        from pegasus.scenario_tools import parse_overrides
+
+        scenario = scenario.replace(**parse_overrides(args.set))
     res = run_robustness(
-        load_scenario(args.scenario),
+        scenario,
         args.out,
         grid,
         workers=args.workers,
