@@ -14,6 +14,7 @@ from pegasus.study.robustness import (
     case_label,
     run_robustness,
     summary_markdown,
+    within_target,
 )
 
 # On the paper's 1e3 N/m wall the law holds q within 0.04 deg of q_d (README, "Results"),
@@ -32,7 +33,9 @@ def test_default_grid_is_the_issue_table_over_every_controller() -> None:
         "exact", "offset -5 mm", "offset -1 mm", "offset +1 mm", "offset +5 mm",
         "k x0.5", "k x2",
     ]
-    assert g.runs == len(CONTROLLERS) * 2 * 7
+    assert g.force_feedback == ("none", "integral")
+    assert g.feedback_controllers == ("smc-hinf", "smc")
+    assert g.runs == (len(CONTROLLERS) + 2) * 2 * 7  # + smc-hinf+fi, smc+fi
 
 
 def test_soft_wall_offset_error_is_the_offset_spring_force_and_k_x2_breaks_it(tmp_path):
@@ -41,7 +44,8 @@ def test_soft_wall_offset_error_is_the_offset_spring_force_and_k_x2_breaks_it(tm
     Also checks the study's plumbing: a row equals a direct run of the same scenario.
     """
     grid = RobustnessGrid(controllers=("smc-hinf",), stiffness_N_m=(1e3,),
-                          wall_offsets_m=(-5e-3, 5e-3), stiffness_scales=(2.0,))
+                          wall_offsets_m=(-5e-3, 5e-3), stiffness_scales=(2.0,),
+                          force_feedback=("none",))
     res = run_robustness(paper_scenario(), tmp_path, grid, workers=1, progress=False)
     assert res.failed == 0 and len(res.rows) == grid.runs == 4
     by = {r["case"]: r for r in res.rows}
@@ -79,6 +83,26 @@ def test_cli_runs_prints_the_table_and_refuses_to_overwrite(tmp_path, capsys) ->
     assert main(argv + ["--overwrite"]) == 0
 
 
+@pytest.mark.slow
+def test_force_feedback_rows_meet_the_target_on_the_stiff_wall(tmp_path) -> None:
+    """smc-hinf+fi on 1e4 N/m, wall 1 mm nearer and k x0.5: within 1 % of F_d, no rebound.
+
+    The same cases without force feedback end +12.2 N and +7.7 N off (the table of
+    docs/rebound-study.md); 1 % (0.25 N) is the issue's target, met with 0.07-0.16 N to
+    spare (measured -0.18 N and -0.09 N: the w1 ripple left in the last-second mean).
+    """
+    grid = RobustnessGrid(controllers=("smc-hinf", "pd"), stiffness_N_m=(1e4,),
+                          wall_offsets_m=(1e-3,), stiffness_scales=(0.5,), include_exact=False,
+                          force_feedback=("integral",))
+    assert grid.runs == 2
+    res = run_robustness(paper_scenario(), tmp_path, grid, workers=1, progress=False)
+    assert res.failed == 0 and len(res.rows) == 2
+    for r in res.rows:
+        assert r["controller.force_feedback"] == "integral" and r["controller.kind"] == "smc-hinf"
+        assert within_target(r) and r["rebounds"] == 0, r["case"]
+    assert "| smc-hinf+fi | output | 1e4 |" in summary_markdown(res.rows)
+
+
 @pytest.mark.parametrize(
     ("flags", "match"),
     [
@@ -91,6 +115,9 @@ def test_cli_runs_prints_the_table_and_refuses_to_overwrite(tmp_path, capsys) ->
         (["--offsets", "1mm"], "comma-separated numbers"),
         (["--duration", "0"], "duration_s must be > 0"),
         (["--modes", "half"], "valid: output, full"),
+        (["--force-feedback", "pid"], "valid: none, integral"),
+        (["--force-feedback", "integral", "--controllers", "pd"], "needs one of smc-hinf"),
+        (["--set", "controller.force_integral_gain=-1"], "force_integral_gain"),
     ],
 )
 def test_bad_cli_input_is_one_line_and_exit_2(tmp_path, capsys, flags, match) -> None:

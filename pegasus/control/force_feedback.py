@@ -56,7 +56,9 @@ def characteristic_polynomial(mu: float, nu: float, lam: float, g: float) -> Flo
     """Coefficients (5,), highest power first, of the cascade's closed loop (module docstring).
 
     Args:
-        mu: surface gain [1/s]; nu: [1/s^2]; lam: reaching gain lambda [1/s].
+        mu: surface gain on x2 [1/s].
+        nu: surface gain on x1 [1/s^2].
+        lam: reaching gain lambda [1/s].
         g: the outer loop's gain k_I k / k_model [1/s] >= 0.
     """
     _check(mu, nu, lam)

@@ -418,7 +418,8 @@ _KERNEL_NAMES = (
     "_k_rot", "_k_fk", "_k_tip",
     "_k_tip_jacobian", "_k_contact_u", "_k_bodies", "_k_aba", "_k_nle", "_k_crba", "_k_sign",
     "_k_filtered_difference", "_k_dahl_estimate", "_k_attenuator",
-    "_k_estimate", "_k_model_terms", "_k_force_set_point", "_k_force_feedforward", "_k_smc", "_k_ct", "_k_pd", "_k_rhs", "_k_sample_info",
+    "_k_estimate", "_k_model_terms", "_k_force_set_point", "_k_force_feedforward",
+    "_k_smc", "_k_ct", "_k_pd", "_k_rhs", "_k_sample_info",
     "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_interval", "_k_samples",
 
     "_k_check",

@@ -56,8 +56,9 @@ def _controllers() -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class RobustnessGrid:
-    """The study's axes (defaults: (7 controllers + 2 with force feedback) x 2 walls x 7 wall
-    models = 126 runs).
+    """The study's axes (default: 9 controller rows x 2 walls x 7 wall models = 126 runs).
+
+    The rows: the 7 controllers, and the paper's two laws with force feedback.
 
     Attributes:
         controllers: controller kinds (default: all of `pegasus.scenario.CONTROLLERS`).
@@ -173,7 +174,7 @@ def robustness_specs(scenario: Scenario, grid: RobustnessGrid) -> dict[str, Any]
     if grid.stiffness_scales:
         axes["scale"] = (SCALE_KEY, sorted(grid.stiffness_scales))
     base = scenario.replace(**{OFFSET_KEY: 0.0, SCALE_KEY: 1.0, FEEDBACK_KEY: "none"})
-    variants = []
+    variants: list[tuple[str, list[str], list[tuple[str, list[str]]]]] = []
     if "none" in grid.force_feedback:
         variants.append(("", list(grid.controllers), []))
     if "integral" in grid.force_feedback and grid.feedback_controllers:
