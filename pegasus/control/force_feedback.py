@@ -2,25 +2,25 @@
 
 Force feedback (``SlidingModeController(force_feedback="integral")``, an extension beyond the
 paper; docs/force-feedback.md) closes an integral loop on the measured normal force around
-the sliding-mode position loop: the tip's set point moves into the wall by delta [m],
+the sliding-mode position loop: the tip's set point moves into the wall by delta [m]::
 
     delta' = (k_I / k_model) (F_d - F),        F = k (y - y_wall),
 
 and the law's contact feed-forward cancels the measured force, so the joint loop sees no
 wall. Along one direction with the model exact (M, C, G, friction cancelled; the
 H-infinity term u_inf and the switching inside the boundary layer left out) law (13) gives,
-with e = y - y_d,eff, v = y', s the sliding variable (12):
+with e = y - y_d,eff, v = y', s the sliding variable (12)::
 
     s' = -lambda s - mu y_d,eff'          (s is moved only by the set point's speed)
     v' = -nu e - mu v - lambda s
 
-so the tip follows its set point through
+so the tip follows its set point through::
 
     T(p) = ((nu + lambda mu) p + lambda nu) / ((p^2 + mu p + nu)(p + lambda)),
 
 minimum phase with relative degree 2. With the integrator the loop gain is
 g T(p) / p, g = k_I k / k_model [1/s] (k_I itself when the model's stiffness is right), and the
-closed loop's characteristic polynomial
+closed loop's characteristic polynomial::
 
     p^4 + (mu + lambda) p^3 + (nu + lambda mu) p^2 + (lambda nu + g (nu + lambda mu)) p
         + g lambda nu

@@ -28,7 +28,8 @@ driven by it, as on the rig.
 Force feedback (``force_feedback="integral"``), an extension beyond the paper (off by
 default; docs/force-feedback.md): an outer loop on the measured normal force moves the set
 point along the model wall's normal, q_d,eff = q_d - J(q_d)^+ n delta with
-delta' = (k_I / k_model) (F_d - F_measured) while in contact, and the contact feed-forward
+delta' = (k_I / k_model) (F_d - F_measured) once the tip is at its set point (anti-windup:
+`_k_force_set_point`), and the contact feed-forward
 uses the measured force instead of the model's spring (`_k_force_set_point`,
 `_k_force_feedforward` in `pegasus.integration.kernels_laws`).
 """
@@ -218,8 +219,11 @@ class SlidingModeController(Controller):
             stiffness: delta' = (k_I / k_model) (F_d - F) [m/s], so the force loop's pole
             is k_I k_true / k_model [1/s] (k_I itself with the exact k).
         force_ref: F_d [N] >= 0, the desired normal force (force feedback only).
-        force_contact_threshold: F_on [N] > 0: the integrator holds while the measured
-            normal force is below it (anti-windup out of contact).
+        force_contact_threshold: F_on [N] > 0, the loop's force resolution: below it the
+            tip is out of contact; the integrator holds while the tip is more than
+            F_on / k_model outside its set point, and out of contact at its set point it
+            moves the set point on at the rate of F_on (seeking a wall farther than the
+            model's).
         force_feedforward: with force feedback, the contact feed-forward from the
             "measured" force (default) or from the "model" wall (the paper's).
     """

@@ -59,8 +59,8 @@ class SmcParams(NamedTuple):
 
     Force feedback (an extension beyond the paper, `_k_force_set_point`): force_integral
     (on), measured_feedforward (tau_c from the measured force), force_ref F_d [N],
-    force_gain g = k_I / k_model [m / (N s)], force_threshold F_on [N] (the integrator holds
-    below it), set_point_direction d = J(q_d)^+ n [rad/m] (n,), normal_row w = J(q_d)^T n
+    force_gain g = k_I / k_model [m / (N s)], force_threshold F_on [N] (below it: out of
+    contact), set_point_direction d = J(q_d)^+ n [rad/m] (n,), normal_row w = J(q_d)^T n
     [m/rad] (n,) and seek_distance F_on / k_model [m] (the integrator runs out of contact
     only with the tip that close to its set point); scratch set_point,
     attenuator_set_point (n,) and force_loop (2,): [delta, e_F].

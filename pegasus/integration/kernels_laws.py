@@ -170,20 +170,21 @@ def _k_force_set_point(p: Any, m: Any, fs: Any) -> None:
 
     An extension beyond the paper (docs/force-feedback.md), off unless p.force_integral:
 
-        F = m.measured_force . n            (n: the model wall's outward normal) [N]
-        e_F = F_d - F                                                                [N]
-        q_d,eff = q_d - d delta,   d = J(q_d)^+ n                           [rad], (n,)
-        delta <- delta + Ts g e_F   while F >= F_on,   g = k_I / k_model   [m / (N s)]
+        F = m.measured_force . n        (n: the model wall's outward normal)    [N]
+        e_F = F_d - F                                                            [N]
+        q_d,eff = q_d - d delta,        d = J(q_d)^+ n                  [rad], (n,)
+        delta <- delta + Ts g r,        g = k_I / k_model               [m / (N s)]
 
-    delta [m] (fs[0]) is how far the set point's tip is moved into the wall (along -n) beyond
-    the model's; the attenuator's reference moves with it. Anti-windup: below the contact
-    threshold F_on [N] (out of contact) delta is held while the tip is farther than
-    p.seek_distance = F_on / k_model [m] outside its set point along n (the normal distance
-    w . (q - q_d,eff), w = J(q_d)^T n [m/rad]): the arm is still on its way. Out of contact
-    with the tip at its set point, the wall is farther than the model's, and delta grows at
-    g F_d (the set point creeps into the wall until it is found). Writes p.set_point and
+    delta [m] (fs[0]) moves the set point's tip into the wall (along -n) beyond the
+    model's; the attenuator's reference moves with it. The integrated error r [N]
+    (anti-windup): 0 (delta held) while the tip is more than p.seek_distance = F_on / k_model
+    [m] outside its set point along n (w . (q - q_d,eff), w = J(q_d)^T n [m/rad]: the arm
+    is still on its way, before contact or during the force's rise after an impact);
+    otherwise e_F clipped to [-F_d, F_d] in contact (F >= F_on), and F_on out of contact
+    (the tip is at its set point and feels no wall: the wall is farther than the model's,
+    and the set point creeps on at g F_on until it is found). Writes p.set_point and
     p.attenuator_set_point (n,) (used by the law at this sample, with delta before the
-    step, as x1 and eta) and p.force_loop (2,): [delta, e_F] of this sample. Off: the
+    step, as x1 and eta) and p.force_loop (2,): [delta, e_F] (e_F unclipped). Off: the
     set points are q_d and the attenuator's q_d.
     """
     n = p.q_d.shape[0]

@@ -320,7 +320,7 @@ class Scenario:
         if not (math.isfinite(thr) and thr > 0):
             raise ScenarioError(
                 f"controller.force_contact_threshold_N must be a finite number > 0 N (the "
-                f"force below which the force loop's integrator holds), got {thr!r}")
+                f"force loop's contact threshold F_on), got {thr!r}")
         if c.force_feedback != "integral":
             return
         if gain <= 0:

@@ -132,7 +132,8 @@ class ControllerSpec:
     extension beyond the paper, docs/force-feedback.md): an outer loop on the measured
     force moves the set point until the force is F_d. ``force_integral_gain`` is its k_I
     [1/s] (the force loop's pole with the exact stiffness), ``force_contact_threshold_N``
-    the force below which its integrator holds, ``force_feedforward`` the contact
+    its force resolution F_on (out of contact below it; anti-windup window F_on / k_model),
+    ``force_feedforward`` the contact
     feed-forward under force feedback ("measured" force or the "model" wall's spring).
     """
 
