@@ -318,7 +318,6 @@ def cmd_rebounds(args: argparse.Namespace) -> int:
     grid = grid_from_options(
         controllers=_names(args.controllers),
         modes=_names(args.modes),
-        force_feedback=_names(args.force_feedback),
         stiffness_N_m=_floats(args.stiffness, "--stiffness"),
         approaches=_names(args.approaches),
         control_rates_hz=_floats(args.rates, "--rates"),
