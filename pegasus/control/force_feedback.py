@@ -1,4 +1,9 @@
-"""Why force feedback on the paper's law is stable: the linearised 1-DOF cascade.
+"""Force feedback on the paper's law: its options, and why it is stable (the 1-DOF cascade).
+
+`ForceFeedback` validates the ``force_*`` keywords of `SlidingModeController`, and
+`set_point_geometry` gives the directions the loop moves the set point along; the loop
+itself is compiled (`pegasus.integration.kernels_laws._k_force_set_point`). The rest of
+this module is the linear analysis of docs/force-feedback.md.
 
 Force feedback (``SlidingModeController(force_feedback="integral")``, an extension beyond the
 paper; docs/force-feedback.md) closes an integral loop on the measured normal force around
@@ -36,14 +41,87 @@ held over each sample.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
-from scipy.linalg import expm
+from numpy.typing import ArrayLike, NDArray
 
 from pegasus.errors import ParameterError
 
 FloatArray = NDArray[np.float64]
+
+#: default outer-loop gain k_I [1/s] (chosen on the robustness grid: docs/force-feedback.md,
+#: "The gain")
+DEFAULT_FORCE_INTEGRAL_GAIN = 10.0
+#: default contact threshold F_on [N] of the force loop (docs/force-feedback.md, anti-windup)
+DEFAULT_FORCE_CONTACT_THRESHOLD = 1.0
+
+
+def _number(value: Any) -> bool:
+    return (not isinstance(value, bool) and isinstance(value, int | float)
+            and math.isfinite(value))
+
+
+@dataclass(frozen=True)
+class ForceFeedback:
+    """The force loop's options of `SlidingModeController` (its ``force_*`` keywords).
+
+    Attributes:
+        mode: "none" (the paper) or "integral".
+        integral_gain: k_I [1/s] >= 0 (> 0 with "integral").
+        force_ref: F_d [N] >= 0 (needed with "integral").
+        contact_threshold: F_on [N] > 0.
+        feedforward: "measured" or "model": the contact feed-forward under force feedback.
+    """
+
+    mode: str = "none"
+    integral_gain: float = DEFAULT_FORCE_INTEGRAL_GAIN
+    force_ref: float | None = None
+    contact_threshold: float = DEFAULT_FORCE_CONTACT_THRESHOLD
+    feedforward: str = "measured"
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("none", "integral"):
+            raise ParameterError(
+                f"force_feedback must be 'none' (the paper) or 'integral', got {self.mode!r}")
+        if self.feedforward not in ("measured", "model"):
+            raise ParameterError(
+                f"force_feedforward must be 'measured' or 'model', got {self.feedforward!r}")
+        if not (_number(self.integral_gain) and self.integral_gain >= 0):
+            raise ParameterError(
+                f"force_integral_gain must be a finite number >= 0 1/s, got "
+                f"{self.integral_gain!r}")
+        if not (_number(self.contact_threshold) and self.contact_threshold > 0):
+            raise ParameterError(
+                f"force_contact_threshold must be a finite number > 0 N, got "
+                f"{self.contact_threshold!r}")
+        if self.mode == "none":
+            return
+        if self.integral_gain <= 0:
+            raise ParameterError(
+                "force_feedback='integral' needs force_integral_gain > 0 1/s "
+                f"(got {self.integral_gain!r}); use force_feedback='none' for no force loop")
+        if not (_number(self.force_ref) and self.force_ref >= 0):  # type: ignore[operator]
+            raise ParameterError(
+                "force_feedback='integral' needs force_ref = F_d, a finite force >= 0 N, "
+                f"got {self.force_ref!r}")
+
+
+def set_point_geometry(robot: Any, q_d: ArrayLike, wall: Any) -> tuple[FloatArray, FloatArray]:
+    """The force loop's directions d = J(q_d)^+ n [rad/m] and w = J(q_d)^T n [m/rad], (n,) each.
+
+    q_d,eff = q_d - d delta moves the set point's tip by -n delta (to first order; the
+    least-norm joint motion for a redundant arm), and w . (q - q_d,eff) is the tip's normal
+    distance outside its set point. Raises `ParameterError` without a wall model.
+    """
+    if wall is None or not wall.stiffness > 0:
+        raise ParameterError(
+            "force_feedback='integral' needs the controller's wall model (wall=, with "
+            "stiffness > 0): its normal is the force's direction and k_model scales the gain")
+    J = robot.tip_jacobian(q_d)
+    n = np.asarray(wall.n, dtype=float)
+    return np.linalg.pinv(J) @ n, J.T @ n
 
 
 def _check(mu: float, nu: float, lam: float) -> None:
@@ -94,6 +172,8 @@ def sampled_spectral_radius(mu: float, nu: float, lam: float, g: float,
     (zero-order hold, exp of the continuous matrix), the force is sampled at the start of
     each sample and delta advanced by forward Euler, delta <- delta + Ts g (F_d - F) / k.
     """
+    from scipy.linalg import expm
+
     _check(mu, nu, lam)
     if not (math.isfinite(sample_time) and sample_time > 0):
         raise ParameterError(f"sample_time must be > 0 s, got {sample_time!r}")

@@ -46,6 +46,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pegasus.control.base import Controller, Measurement
+from pegasus.control.force_feedback import (
+    DEFAULT_FORCE_CONTACT_THRESHOLD,
+    DEFAULT_FORCE_INTEGRAL_GAIN,
+    ForceFeedback,
+    set_point_geometry,
+)
 from pegasus.dynamics.contact import Wall, printed_eq7_torque
 from pegasus.dynamics.friction import DahlFriction
 from pegasus.dynamics.model import RobotModel, as_vector
@@ -55,11 +61,6 @@ from pegasus.observer.joint_state import JointStateEstimator
 FloatArray = NDArray[np.float64]
 Mode = Literal["full", "output"]
 
-#: default outer-loop gain k_I [1/s] of force feedback (chosen by measurement:
-#: docs/force-feedback.md, "The gain")
-DEFAULT_FORCE_INTEGRAL_GAIN = 10.0
-#: default contact threshold F_on [N] of force feedback: below it the integrator holds
-DEFAULT_FORCE_CONTACT_THRESHOLD = 1.0
 
 
 class Attenuator(Protocol):
@@ -303,48 +304,20 @@ class SlidingModeController(Controller):
 
     def _init_force_feedback(self, mode: str, gain: float, force_ref: float | None,
                              threshold: float, feedforward: str) -> None:
-        """Validate and store the force-loop options (`force_feedback` and its keywords)."""
-        if mode not in ("none", "integral"):
-            raise ParameterError(
-                f"force_feedback must be 'none' (the paper) or 'integral', got {mode!r}")
-        if feedforward not in ("measured", "model"):
-            raise ParameterError(
-                f"force_feedforward must be 'measured' or 'model', got {feedforward!r}")
-        if isinstance(gain, bool) or not (isinstance(gain, int | float) and math.isfinite(gain)
-                                          and gain >= 0):
-            raise ParameterError(
-                f"force_integral_gain must be a finite number >= 0 1/s, got {gain!r}")
-        if isinstance(threshold, bool) or not (isinstance(threshold, int | float)
-                                               and math.isfinite(threshold) and threshold > 0):
-            raise ParameterError(
-                f"force_contact_threshold must be a finite number > 0 N, got {threshold!r}")
-        self.force_feedback = mode
-        self.force_integral_gain = float(gain)
-        self.force_contact_threshold = float(threshold)
-        self.force_feedforward = feedforward
-        self.force_ref = None if force_ref is None else float(force_ref)
+        """Validate (`ForceFeedback`) and store the force-loop options."""
+        ff = ForceFeedback(mode, gain, force_ref, threshold, feedforward)
+        self.force_feedback = ff.mode
+        self.force_integral_gain = float(ff.integral_gain)
+        self.force_contact_threshold = float(ff.contact_threshold)
+        self.force_feedforward = ff.feedforward
+        self.force_ref = None if ff.force_ref is None else float(ff.force_ref)
         self.force_offset = 0.0  # delta [m], the outer loop's state
-        self.set_point_direction = np.zeros(self.n)
-        self.normal_row = np.zeros(self.n)
-        self.reads_force = mode == "integral"
-        if mode == "none":
-            return
-        if gain <= 0:
-            raise ParameterError(
-                "force_feedback='integral' needs force_integral_gain > 0 1/s "
-                f"(got {gain!r}); use force_feedback='none' for no force loop")
-        if self.force_ref is None or not (math.isfinite(self.force_ref)
-                                          and self.force_ref >= 0):
-            raise ParameterError(
-                "force_feedback='integral' needs force_ref = F_d, a finite force >= 0 N, "
-                f"got {force_ref!r}")
-        if self.wall is None or not self.wall.stiffness > 0:
-            raise ParameterError(
-                "force_feedback='integral' needs the controller's wall model (wall=, with "
-                "stiffness > 0): its normal is the force's direction and k_model scales the gain")
-        J = self.robot.tip_jacobian(self.q_d)
-        self.set_point_direction = np.linalg.pinv(J) @ np.asarray(self.wall.n, dtype=float)
-        self.normal_row = J.T @ np.asarray(self.wall.n, dtype=float)
+        self.reads_force = ff.mode == "integral"
+        self.set_point_direction = np.zeros(self.n)  # d = J(q_d)^+ n [rad/m]
+        self.normal_row = np.zeros(self.n)  # w = J(q_d)^T n [m/rad]
+        if self.reads_force:
+            self.set_point_direction, self.normal_row = set_point_geometry(
+                self.robot, self.q_d, self.wall)
 
     # ----------------------------------------------------------------------------------
     def reset(self, measurement: Measurement) -> None:
