@@ -24,6 +24,14 @@ asked (``switching="boundary-layer"``), as a labelled deviation from the paper.
 Modes (E18): ``"full"`` uses the true velocity and Dahl state (checks Theorem 1 and Lemma 1);
 ``"output"`` uses only the measured q: x3 from a filtered derivative, x4 from the Dahl model
 driven by it, as on the rig.
+
+Force feedback (``force_feedback="integral"``), an extension beyond the paper (off by
+default; docs/force-feedback.md): an outer loop on the measured normal force moves the set
+point along the model wall's normal, q_d,eff = q_d - J(q_d)^+ n delta with
+delta' = (k_I / k_model) (F_d - F_measured) once the tip is at its set point (anti-windup:
+`_k_force_set_point`), and the contact feed-forward
+uses the measured force instead of the model's spring (`_k_force_set_point`,
+`_k_force_feedforward` in `pegasus.integration.kernels_laws`).
 """
 
 from __future__ import annotations
@@ -38,6 +46,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pegasus.control.base import Controller, Measurement
+from pegasus.control.force_feedback import (
+    DEFAULT_FORCE_CONTACT_THRESHOLD,
+    DEFAULT_FORCE_INTEGRAL_GAIN,
+    ForceFeedback,
+    set_point_geometry,
+)
 from pegasus.dynamics.contact import Wall, printed_eq7_torque
 from pegasus.dynamics.friction import DahlFriction
 from pegasus.dynamics.model import RobotModel, as_vector
@@ -46,6 +60,7 @@ from pegasus.observer.joint_state import JointStateEstimator
 
 FloatArray = NDArray[np.float64]
 Mode = Literal["full", "output"]
+
 
 
 class Attenuator(Protocol):
@@ -197,7 +212,24 @@ class SlidingModeController(Controller):
             ablation) or "none".
         printed_law: use the law exactly as printed (nu = mu = 1 inside the bracket, E15)
             as an ablation.
+        force_feedback: "none" (the paper) or "integral": the outer force loop, an
+            extension beyond the paper (module docstring); it reads
+            `Measurement.measured_force` (``reads_force``) and needs ``wall`` and
+            ``force_ref``, and runs only in the compiled law (`_k_smc`).
+        force_integral_gain: k_I [1/s] > 0 of the outer loop, normalised by the model's
+            stiffness: delta' = (k_I / k_model) (F_d - F) [m/s], so the force loop's pole
+            is k_I k_true / k_model [1/s] (k_I itself with the exact k).
+        force_ref: F_d [N] >= 0, the desired normal force (force feedback only).
+        force_contact_threshold: F_on [N] > 0, the loop's force resolution: below it the
+            tip is out of contact; the integrator holds while the tip is more than
+            F_on / k_model outside its set point, and out of contact at its set point it
+            moves the set point on at the rate of F_on (seeking a wall farther than the
+            model's).
+        force_feedforward: with force feedback, the contact feed-forward from the
+            "measured" force (default) or from the "model" wall (the paper's).
     """
+
+    reads_force: bool = False
 
     def __init__(
         self,
@@ -215,6 +247,11 @@ class SlidingModeController(Controller):
         velocity_bandwidth: float = 300.0,
         contact_feedforward: Literal["jacobian", "printed", "none"] = "jacobian",
         printed_law: bool = False,
+        force_feedback: Literal["none", "integral"] = "none",
+        force_integral_gain: float = DEFAULT_FORCE_INTEGRAL_GAIN,
+        force_ref: float | None = None,
+        force_contact_threshold: float = DEFAULT_FORCE_CONTACT_THRESHOLD,
+        force_feedforward: Literal["measured", "model"] = "measured",
     ) -> None:
         self.robot = robot
         self.n = robot.n
@@ -262,6 +299,25 @@ class SlidingModeController(Controller):
         self._att_seen: Attenuator | None = None
         self._att_fast: Callable[[FloatArray], FloatArray] | None = None
         self._kernel: Any = None  # the compiled law `kernels._k_smc`, packed at reset
+        self._init_force_feedback(force_feedback, force_integral_gain, force_ref,
+                                  force_contact_threshold, force_feedforward)
+
+    def _init_force_feedback(self, mode: str, gain: float, force_ref: float | None,
+                             threshold: float, feedforward: str) -> None:
+        """Validate (`ForceFeedback`) and store the force-loop options."""
+        ff = ForceFeedback(mode, gain, force_ref, threshold, feedforward)
+        self.force_feedback = ff.mode
+        self.force_integral_gain = float(ff.integral_gain)
+        self.force_contact_threshold = float(ff.contact_threshold)
+        self.force_feedforward = ff.feedforward
+        self.force_ref = None if ff.force_ref is None else float(ff.force_ref)
+        self.force_offset = 0.0  # delta [m], the outer loop's state
+        self.reads_force = ff.mode == "integral"
+        self.set_point_direction = np.zeros(self.n)  # d = J(q_d)^+ n [rad/m]
+        self.normal_row = np.zeros(self.n)  # w = J(q_d)^T n [m/rad]
+        if self.reads_force:
+            self.set_point_direction, self.normal_row = set_point_geometry(
+                self.robot, self.q_d, self.wall)
 
     # ----------------------------------------------------------------------------------
     def reset(self, measurement: Measurement) -> None:
@@ -273,9 +329,19 @@ class SlidingModeController(Controller):
         self.eta = self._nu * self.x1 + self._mu * (q - self.q_d) + x3
         if self.attenuator is not None:
             self.attenuator.reset(q)
+        self.force_offset = 0.0
         from pegasus.integration.controller_params import _SmcKernel
 
         self._kernel = _SmcKernel.pack(self)
+        if self.force_feedback == "integral" and self._kernel is None:
+            self._refuse_python_force_feedback()
+
+    def _refuse_python_force_feedback(self) -> None:
+        raise ParameterError(
+            "force_feedback='integral' runs only in the compiled law (_k_smc), which does "
+            "not implement this controller (contact_feedforward='printed', an attenuator "
+            "other than a plain HinfObserver with g1='linear', a subclass, or a robot the "
+            "kernels do not support); use force_feedback='none' for this variant")
 
     def sliding_surface(self, x2: FloatArray, x3: FloatArray) -> FloatArray:
         """S = nu x1 + mu x2 + x3 - eta (12) [rad/s], shape (n,), with the current x1, eta."""
@@ -318,8 +384,11 @@ class SlidingModeController(Controller):
         attenuator other than a plain `HinfObserver` with the linear g1 (the nonlinear g1
         ablation, a user's attenuator), subclasses, and robots the compiled kernels do not
         support. The measurement is validated once here (finite, shape (n,)); the model and
-        the observers are then called through their unchecked private methods.
+        the observers are then called through their unchecked private methods. Force
+        feedback is not implemented here: a `ParameterError`.
         """
+        if self.force_feedback == "integral":
+            self._refuse_python_force_feedback()
         n = self.n
         robot = self.robot
         q = _measured("measurement.q", measurement.q, n)

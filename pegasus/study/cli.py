@@ -361,6 +361,9 @@ def add_robustness_command(subparsers: Any) -> None:
                    help="directory for robustness.csv, robustness.md and the per-error tables")
     p.add_argument("--controllers", metavar="LIST", help="default: every controller")
     p.add_argument("--modes", metavar="LIST", help="default: output")
+    p.add_argument("--force-feedback", metavar="LIST",
+                   help="none,integral (default both: the paper's law also with force "
+                   "feedback, rows smc-hinf+fi, smc+fi)")
     p.add_argument("--stiffness", metavar="LIST", help="true wall k [N/m], default: 1e3,1e4")
     p.add_argument("--offsets", metavar="LIST",
                    help="model wall offsets [m] (> 0: the wall is nearer than the model), "
@@ -369,6 +372,9 @@ def add_robustness_command(subparsers: Any) -> None:
                    help="model stiffness / true stiffness, default: 0.5,2")
     p.add_argument("--duration", type=float, metavar="S",
                    help="per run [s], default: the scenario's (10 s for the paper)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a field of the base scenario, e.g. --set "
+                   "controller.force_integral_gain=5; repeatable")
     _add_study_run_options(p)
     p.set_defaults(func=cmd_robustness)
 
@@ -381,13 +387,19 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     grid = grid_from_options(
         controllers=_names(args.controllers),
         modes=_names(args.modes),
+        force_feedback=_names(args.force_feedback),
         stiffness_N_m=_floats(args.stiffness, "--stiffness"),
         wall_offsets_m=_floats(args.offsets, "--offsets"),
         stiffness_scales=_floats(args.scales, "--scales"),
         duration_s=args.duration,
     )
+    scenario = load_scenario(args.scenario)
+    if args.set:
+        from pegasus.scenario_tools import parse_overrides
+
+        scenario = scenario.replace(**parse_overrides(args.set))
     res = run_robustness(
-        load_scenario(args.scenario),
+        scenario,
         args.out,
         grid,
         workers=args.workers,
