@@ -145,10 +145,10 @@ def compile_law(law: Any) -> Any:
         return fn
     import numba
 
-    from pegasus.integration.kernels import _compiled
+    from pegasus.integration.kernels import _compiled_kernels
 
     if not _ENV:
-        kern = _compiled()
+        kern = _compiled_kernels()
         _ENV.update(globals())
         _ENV.update({name: kern[name] for name in _KERNEL_DEPS})
         for name in _HELPERS:

@@ -181,7 +181,16 @@ class _Chain:
     supports_tip: list[bool]  # the joints between the base and the tip
 
     @classmethod
-    def unpack(cls, P: tuple[Any, ...]) -> _Chain:
+    def unpack(cls, P: Any) -> _Chain:
+        """From the packed tuple (P[0] joints ... P[12]) or a `PlantArrays` (by name)."""
+        if hasattr(P, "_fields"):
+            return cls(
+                parent=[int(j) for j in P.parent], revolute=[not bool(k) for k in P.prismatic],
+                axis=P.axis, inertia=P.inertia, placement_R=P.placement_R,
+                placement_p=P.placement_p, gravity=P.chain_constants[0:3],
+                tip_joint=int(P.tip_joint), tip_offset=P.tip_offset,
+                supports_tip=[bool(x) for x in P.supports_tip],
+            )
         ji = P[0]
         return cls(
             parent=[int(j) for j in ji[:, 0]],
@@ -386,8 +395,8 @@ _HEADER = [
 ]
 
 
-def chain_source(P: tuple[Any, ...]) -> str:
-    """The generated source of `chain_dynamics` for the chain packed in P."""
+def chain_source(P: Any) -> str:
+    """The generated source of `chain_dynamics` for the chain packed in P (or a `PlantArrays`)."""
     ch = _Chain.unpack(P)
     e = _Emitter()
     kin = _emit_kinematics(e, ch)

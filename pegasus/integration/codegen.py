@@ -166,6 +166,21 @@ def _compile(src: str, key: str, path: Path | None) -> Any:
     return fn
 
 
+def _as_packed(P: Any) -> tuple[Any, ...]:
+    """The packed model tuple the generator reads, also from a `PlantArrays` (by name).
+
+    Only the entries the generator and `_model_key` read are filled: P[0] joints (n, 2)
+    [parent, kind], P[1] axes, P[2] flags (tip joint first), P[3] tip offset, P[4] chain
+    constants, P[5] supports_tip, P[6] inertias, P[11], P[12] placements.
+    """
+    if not hasattr(P, "_fields"):
+        return tuple(P)
+    ji = np.stack([P.parent, np.asarray(P.prismatic, dtype=np.int64)], axis=1)
+    flags = np.array([P.tip_joint], dtype=np.int64)
+    return (ji, P.axis, flags, P.tip_offset, P.chain_constants, P.supports_tip, P.inertia,
+            None, None, None, None, P.placement_R, P.placement_p)
+
+
 def _model_key(P: tuple[Any, ...]) -> bytes:
     """A digest of every model constant the generated source depends on (shapes included)."""
     h = hashlib.sha256()
@@ -183,6 +198,7 @@ def chain_dynamics(P: tuple[Any, ...]) -> Any:
     otherwise the source is generated (~4 ms for the Pegasus arm) and loaded from the disk
     cache, or compiled there on first use.
     """
+    P = _as_packed(P)
     model_key = _model_key(P)
     fn = _FUNCTIONS.get(model_key)
     if fn is not None:

@@ -1,10 +1,13 @@
 """Packing of a plant into the named arrays the compiled kernels read (`PlantArrays`).
 
 One `PlantArrays` per simulation (its scratch arrays are overwritten by the kernels, so two
-threads must not share one). The first thirteen fields keep the packed layout that the code
-generator of a robot's chain reads (`pegasus.integration.codegen`: P[0] joints, P[1] axes,
-P[2] packed flags, P[3] tip offset, P[4] chain constants, P[5] supports_tip, P[6] inertias,
-P[11], P[12] placements); the kernels read the named fields only.
+threads must not share one). The code generator of a robot's chain
+(`pegasus.integration.codegen`) is given the model as a packed tuple (P[0] joints, P[1]
+axes, P[2] packed flags, P[3] tip offset, P[4] chain constants, P[5] supports_tip, P[6]
+inertias, P[11], P[12] placements) or reads a `PlantArrays` by name; the kernels read the
+named fields only. `PlantArrays` has no field the kernels do not read: numba builds a
+Python wrapper that unboxes every field for each kernel Python calls, and passes the
+tuple flattened, field by field, at every call (docs/notes-perf.md, sixth pass).
 
 `_kernel_params` returns None when the model or the inputs are outside what the kernels
 implement (joints other than revolute / prismatic / continuous on one axis each, a tip frame
@@ -35,33 +38,24 @@ IntArray = NDArray[np.int64]
 class PlantArrays(NamedTuple):
     """The plant as the kernels read it (n joints; SI units, URDF coordinates unless said).
 
-    Model: joints (n, 2) int [parent index (-1: base), kind (0 revolute, 1 prismatic)],
-    axis (n, 3), packed_flags (7,) int (for the code generator), tip_offset (3,) [m] in the
-    tip joint, chain_constants (11,) (gravity, wall normal, wall point, k, c: the generated
-    chain function's constants), supports_tip (n,) bool, inertia (n, 6, 6) (Pinocchio's
-    [f; n] convention), coordinate_maps (3, n, n) = [T, T^-1, T^-T] of q_urdf = T q,
-    friction_params (3, n), w1_params, w2_params (4, n), placement_R (n, 3, 3),
-    placement_p (n, 3) [m] in the parent; then the same by name: parent (n,) int,
-    prismatic (n,) bool, tip_joint, has_wall, generated (the chain's generated dynamics),
+    Model: axis (n, 3), tip_offset (3,) [m] in the tip joint, chain_constants (11,)
+    (gravity, wall normal, wall point, k, c: the generated chain function's constants),
+    supports_tip (n,) bool, inertia (n, 6, 6) (Pinocchio's [f; n] convention),
+    placement_R (n, 3, 3), placement_p (n, 3) [m] in the parent, parent (n,) int (-1: the
+    base), prismatic (n,) bool, tip_joint, has_wall, generated (the chain's generated dynamics),
     has_friction, has_w1, has_w2, identity (q_urdf = q), gravity (3,) [m/s^2],
     wall_normal, wall_point [m], wall_stiffness [N/m], wall_damping [N s/m], T, T_inv,
-    T_inv_T, sigma0 [N m s/rad], sigma1 [N m/rad], sigma1_fc (sigma1 / Fc) of the Dahl
+    T_inv_T (q_urdf = T q), sigma0 [N m s/rad], sigma1 [N m/rad], sigma1_fc (sigma1 / Fc) of the Dahl
     model (eqs 4-5), the Sinusoid disturbances w1 (torque) and w2 (friction) as amplitude,
     omega, phase and offset per joint, chain_address (the generated function's address,
     0 if none). The rest is scratch the kernels overwrite (nothing here allocates).
     """
 
-    joints: IntArray
     axis: FloatArray
-    packed_flags: IntArray
     tip_offset: FloatArray
     chain_constants: FloatArray
     supports_tip: Any
     inertia: FloatArray
-    coordinate_maps: FloatArray
-    friction_params: FloatArray
-    w1_params: FloatArray
-    w2_params: FloatArray
     placement_R: FloatArray
     placement_p: FloatArray
     parent: IntArray
@@ -233,7 +227,8 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> PlantArrays | None
         return np.zeros(shape)
 
     return PlantArrays(
-        ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP,
+        axis=jA, tip_offset=fp, chain_constants=mf, supports_tip=anc, inertia=inert,
+        placement_R=jR, placement_p=jP,
         parent=ji[:, 0].copy(), prismatic=ji[:, 1] == 1, tip_joint=fj,
         has_wall=has_wall, generated=bool(mi[2]), has_friction=has_friction,
         has_w1=plant.w1 is not None, has_w2=plant.w2 is not None,

@@ -30,6 +30,7 @@ from __future__ import annotations
 import importlib
 import math
 import types
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 from pegasus.control.compiled import Sample
@@ -428,6 +429,11 @@ _INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_force_act", "_k_moti
            "_k_model_terms", "_k_filtered_difference", "_k_dahl_estimate", "_k_attenuator")
 
 
+#: kernels that Python calls in a run (the loop, the Python controller objects, the
+#: observers); the others are called from compiled code only and get no Python wrapper
+_PYTHON_CALLED = ("_k_samples", "_k_interval", "_k_advance", "_k_dp", "_k_sample_info",
+                  "_k_smc", "_k_ct", "_k_pd", "_k_attenuator", "_k_filtered_difference",
+                  "_k_dahl_estimate")
 
 
 def _call_chain(addr: int, q: Any, v: Any, tau: Any, mf: Any, mode: Any, a: Any,
@@ -454,14 +460,63 @@ def _no_nrt() -> dict[str, bool]:
     return {"_nrt": False} if hasattr(getattr(cpu, "CPUTargetOptions", None), "_nrt") else {}
 
 
-def _compiled() -> dict[str, Any]:
-    """The numba-compiled kernels (compiled once, cached on disk by numba).
+def _compiled() -> Mapping[str, Any]:
+    """The numba-compiled kernels, callable from Python (compiled once, cached on disk).
+
+    ``_compiled()[name]`` is the kernel ``name`` compiled, ``name + "_py"`` its Python
+    version. A kernel that pegasus calls from Python (`_PYTHON_CALLED`) is the disk-cached
+    dispatcher itself; any other is compiled without a Python wrapper (calling it from
+    Python would crash the process), so here it is a copy with the wrapper, compiled in
+    memory on first access (for tests and benchmarks). Compiled code composes the kernels
+    of `_compiled_kernels`.
+    """
+    _compiled_kernels()
+    return _PYTHON_KERNELS
+
+
+class _PythonKernels(Mapping[str, Any]):
+    """`_KERNELS` as Python may call them (see `_compiled`)."""
+
+    def __init__(self) -> None:
+        self._copies: dict[str, Any] = {}
+
+    def __getitem__(self, name: str) -> Any:
+        kern = _KERNELS[name]
+        if name.endswith("_py") or name in _PYTHON_CALLED:
+            return kern
+        copy = self._copies.get(name)
+        if copy is None:
+            numba = importlib.import_module("numba")
+            py = _KERNELS[name + "_py"]  # its module's globals hold the compiled kernels
+            fn = types.FunctionType(py.__code__, py.__globals__, name)
+            copy = self._copies[name] = numba.njit(nogil=True, **_no_nrt())(fn)
+        return copy
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(_KERNELS)
+
+    def __len__(self) -> int:
+        return len(_KERNELS)
+
+
+_PYTHON_KERNELS = _PythonKernels()
+
+
+def _compiled_kernels() -> dict[str, Any]:
+    """The numba-compiled kernels for compiled callers (compiled once, cached on disk).
 
     Compiled without numba's reference-counting runtime (``_nrt=False``): the kernels
     allocate nothing (every array they touch is an argument, a view of one, or in P), so
     they need no reference counts, and numba's increments and decrements of the meminfo of
     each of P's ~27 arrays at every non-inlined call cost ~0.4 us per call (the 10 s paper
     run: 0.226 s -> 0.092 s). A kernel that allocated would not compile.
+
+    Compile time (the first run after an install, docs/notes-perf.md, sixth pass): numba
+    builds a Python wrapper for every dispatcher, which unboxes each of the ~70 fields of
+    `PlantArrays` (0.4-0.6 s per kernel that takes P), so only the kernels of
+    `_PYTHON_CALLED` get one; and the small kernels of `_INLINE` are inlined by LLVM
+    (``forceinline``) instead of numba's IR inliner, which copies and re-types the callee
+    at every call site.
     """
     if not _KERNELS:
         numba = importlib.import_module("numba")
@@ -476,7 +531,14 @@ def _compiled() -> dict[str, Any]:
             _KERNELS[name + "_py"] = g[name]
         mods = [g] + [vars(importlib.import_module(m)) for m in _KERNEL_MODULES]
         for name in _KERNEL_NAMES:
-            opts = {"inline": "always"} if name in _INLINE else {}
+            # inlined by LLVM, not numba's IR inliner (which re-types the callee at every
+            # call site); no cfunc wrapper (no kernel is a first-class function value) and
+            # no Python wrapper for a kernel that only compiled code calls
+            opts: dict[str, Any] = {"no_cfunc_wrapper": True}
+            if name in _INLINE:
+                opts["forceinline"] = True
+            if name not in _PYTHON_CALLED:
+                opts["no_cpython_wrapper"] = True
             jitted = numba.njit(cache=cache, nogil=True, **_no_nrt(), **opts)(g[name])
             for mg in mods:  # every kernel module resolves its globals to the compiled one
                 if name in mg:
@@ -501,7 +563,7 @@ def samples_loop(law: Any) -> Any:
     types, not by the law it calls, so a cached loop could run another law of the same
     parameter type.
     """
-    kern = _compiled()
+    kern = _compiled_kernels()
     if law is kern["_k_smc"]:
         return kern["_k_samples"]
     loop = _LOOPS.get(law)
