@@ -67,3 +67,29 @@ def test_without_numba_a_typed_error_and_the_oracle_agrees(monkeypatch):
     assert oracle.info["method"] == "reference"
     assert [e.kind for e in oracle.events] == [e.kind for e in compiled.events]
     np.testing.assert_allclose(oracle.q, compiled.q, atol=1e-9)
+
+
+def test_first_run_of_a_process_reports_its_compile_time(tmp_path):
+    """A new process imports numba inside `simulate`: the cache load (or compilation) it
+    does there is compile time, not wall time (it used to read 0 s: the clock only listened
+    when numba had been imported before the run started)."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, pegasus, numpy as np\n"
+        "assert 'numba' not in sys.modules\n"
+        "r = pegasus.simulate(pegasus.load_pegasus(), q0=np.radians([22.5, 45.0, 45.0]),\n"
+        "                     duration=0.01, wall=pegasus.Wall.paper(x0=0.45, stiffness=1e3))\n"
+        "print(r.info['compile_time_s'], r.info['wall_time_s'])\n"
+    )
+    pegasus.simulate(pegasus.load_pegasus(), q0=np.radians([22.5, 45.0, 45.0]), duration=0.01)
+    # the session's kernel cache is warm: the new process loads the kernels from it
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=dict(os.environ), check=True).stdout.split()
+    compile_s, wall_s = float(out[0]), float(out[1])
+    # loading ~40 kernels from the disk cache takes well over 10 ms; 0.01 s of simulation
+    # (10 samples) takes well under the load
+    assert compile_s > 0.01
+    assert wall_s < compile_s

@@ -10,12 +10,16 @@ simulator can report that time separately (``info["compile_time_s"]``) and subtr
 ``pegasus: compiling kernels once (about 20 s) ...`` (not for the functions registered
 with `quiet`: a user's compiled law and its sample loop, compiled in every process).
 
-Without numba imported, `measure` measures nothing (0 s).
+`measure` imports numba if it is not imported yet (it used to measure nothing then, and the
+first run of a process, which imports numba inside the block, reported 0 s of compile time
+and counted the whole compilation as wall time). Without numba installed it measures
+nothing (0 s).
 """
 
 from __future__ import annotations
 
 import contextlib
+import importlib
 import sys
 import threading
 import time
@@ -82,6 +86,11 @@ def measure() -> Iterator[CompileTime]:
     """Count compile (and compiled-code load) time of numba inside the block."""
     clock = CompileTime()
     ev = sys.modules.get("numba.core.event")
+    if ev is None:
+        try:
+            ev = importlib.import_module("numba.core.event")
+        except ImportError:
+            ev = None
     if ev is None:
         yield clock
         return
