@@ -6,9 +6,12 @@ measured q at every sample, not a linearisation frozen at q_d. They get them fro
 recursive kernels the paper's law uses (`pegasus.integration.kernels`: `_k_fk`, `_k_tip`,
 `_k_tip_jacobian`, and `_k_bodies` + `_k_nle` at zero velocity for G), on the controller's own
 packed model (`pegasus.integration.kernel_params._kernel_params`, scratch not shared with
-the plant). Those kernels are module globals that `kernels._compiled()` replaces by their
-numba versions, so the laws here are compiled by `compile_law` with those compiled kernels
-bound as globals (the same technique as `kernels.samples_loop`), in memory, once per process.
+the plant). Those kernels are module globals that `kernels._compiled_kernels()` replaces by
+their numba versions, so the laws here are compiled by `compile_law` with those compiled
+kernels bound as globals (the same technique as `kernels.samples_loop`). pegasus' own laws
+(the three baselines) are cached on disk like the kernels, in the same checked private
+folder (`pegasus.integration._numba_cache`, whose stamp covers these files and the kernels);
+a user's law is compiled in memory, once per process (see `compile_law`).
 
 Coordinates: the kernels work in URDF coordinates qu = T q; J = J_u T [m/rad] and
 G = T^T G_u [N m] are in pegasus' joint coordinates (world axes for J).
@@ -19,6 +22,7 @@ from __future__ import annotations
 import math
 import types
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -138,14 +142,22 @@ def _add_null_space(J: Any, q: Any, q_d: Any, v: Any, kq: Any, dq: Any, damping:
 
 
 def compile_law(law: Any) -> Any:
-    """``law`` compiled with numba, the compiled kernels and the helpers above as globals."""
+    """``law`` compiled with numba, the compiled kernels and the helpers above as globals.
+
+    A law of pegasus (a function of a file in `_numba_cache.LAW_FILES`: the impedance,
+    admittance and parallel baselines) is cached on disk, and so is the sample loop made
+    for it (`kernels.samples_loop`). A user's law is compiled in memory: the disk cache
+    would key it by its file's stamp, which does not cover the pegasus kernels compiled
+    into it, and its loop by argument types, which another law may share.
+    """
     key = law.__module__ + "." + law.__name__
     fn = _COMPILED.get(key)
     if fn is not None:
         return fn
     import numba
 
-    from pegasus.integration.kernels import _compiled_kernels
+    from pegasus.integration import _numba_cache
+    from pegasus.integration.kernels import _compiled_kernels, mark_cached_law
 
     if not _ENV:
         kern = _compiled_kernels()
@@ -159,8 +171,11 @@ def compile_law(law: Any) -> Any:
     env.update({k: v for k, v in law.__globals__.items() if k not in env})
     env.update({public: _ENV[name] for public, name in _PUBLIC.items()
                 if law.__globals__.get(public) is globals()[name]})  # imported helpers only
-    fn = numba.njit(nogil=True)(types.FunctionType(law.__code__, env, law.__name__))
+    cache = _numba_cache.cache_ok(Path(law.__code__.co_filename))  # False: not pegasus'
+    fn = numba.njit(nogil=True, cache=cache)(types.FunctionType(law.__code__, env, law.__name__))
     fn.__doc__ = law.__doc__
+    if cache:
+        mark_cached_law(fn)
     _COMPILED[key] = fn
     return fn
 

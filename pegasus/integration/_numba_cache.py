@@ -84,16 +84,33 @@ def install() -> None:
         locators.insert(0, PrivateLocator)
 
 
+#: pegasus' compiled laws outside the kernel files (the task-space baselines, compiled by
+#: `pegasus.control._task_space.compile_law`, and the helpers they call)
+LAW_FILES = ("control/_task_space.py", "control/impedance.py", "control/admittance.py",
+             "control/parallel.py")
+
+
 def kernel_files() -> tuple[Path, ...]:
-    """The files the compiled kernels are split over (one cache stamp covers them all)."""
+    """The files of pegasus' compiled code (one cache stamp covers them all).
+
+    The kernels (``integration/kernels*.py``) and the compiled task-space laws
+    (`LAW_FILES`): a cached law or sample loop has the code of the kernels it calls in it,
+    so a change to any of these files must make every one of them compile again.
+    """
     folder = _PACKAGE / "integration"
-    return tuple(sorted(p.resolve() for p in folder.glob("kernels*.py")))
+    laws = [(_PACKAGE / f).resolve() for f in LAW_FILES]
+    return tuple(sorted([p.resolve() for p in folder.glob("kernels*.py")] + laws))
+
+
+def cache_folder(source: Path) -> Path:
+    """Where the compiled code of the functions of the pegasus file ``source`` is kept."""
+    return _cache_root() / "numba" / PrivateLocator.get_suitable_cache_subpath(
+        str(Path(source).resolve()))
 
 
 def kernel_folder() -> Path:
     """Where the kernels' compiled code is kept."""
-    return _cache_root() / "numba" / PrivateLocator.get_suitable_cache_subpath(
-        str(_PACKAGE / "integration" / "kernels.py"))
+    return cache_folder(_PACKAGE / "integration" / "kernels.py")
 
 
 def kernel_cache_ok() -> bool:
@@ -102,7 +119,20 @@ def kernel_cache_ok() -> bool:
     Otherwise a `CacheWarning` names the path and the reason, and the caller compiles the
     kernels with ``cache=False``.
     """
-    folder = kernel_folder()
+    return cache_ok(_PACKAGE / "integration" / "kernels.py")
+
+
+def cache_ok(source: Path) -> bool:
+    """True if the compiled code of the pegasus file ``source`` may be cached on disk.
+
+    Its folder (`cache_folder`) is created 0700 if missing and checked, with the cache root
+    and every file in it, as for the kernels (`kernel_cache_ok`). Only files of the pegasus
+    package (`kernel_files`) are cached there; any other file is refused (False, no warning).
+    """
+    src = Path(source).resolve()
+    if src not in kernel_files():
+        return False
+    folder = cache_folder(src)
     reason = (_safe_io.private_dir(_cache_root()) or _safe_io.private_dir(folder.parent)
               or _safe_io.private_dir(folder) or _safe_io.unsafe_files(folder, ""))
     if reason is None:

@@ -551,6 +551,16 @@ def _compiled_kernels() -> dict[str, Any]:
 
 _LOOPS: dict[Any, Any] = {}
 _BUILTIN_LAWS = ("_k_pd", "_k_ct")  # laws of pegasus besides `_k_smc` whose loops are disk-cached
+_CACHED_LAWS: list[Any] = []  # pegasus' task-space laws, disk-cached (`mark_cached_law`)
+
+
+def mark_cached_law(law: Any) -> None:
+    """Cache the loop of ``law``, a compiled law of pegasus with a parameter type of its own.
+
+    For `pegasus.control._task_space.compile_law` (the task-space baselines): their
+    parameter types key their loops' entries in the shared disk cache, as `_k_pd`'s do.
+    """
+    _CACHED_LAWS.append(law)
 
 
 def samples_loop(law: Any) -> Any:
@@ -571,7 +581,8 @@ def samples_loop(law: Any) -> Any:
         numba = importlib.import_module("numba")
         from pegasus.integration._numba_cache import kernel_cache_ok
 
-        builtin = any(law is kern[name] for name in _BUILTIN_LAWS)
+        builtin = (any(law is kern[name] for name in _BUILTIN_LAWS)
+                   or any(law is c for c in _CACHED_LAWS))
         src = kern["_k_samples_py"]
         fn = types.FunctionType(src.__code__, {**globals(), "_law": law}, "_k_samples")
         fn.__doc__ = src.__doc__
