@@ -93,13 +93,15 @@ LAW_FILES = ("control/_task_space.py", "control/impedance.py", "control/admittan
 def kernel_files() -> tuple[Path, ...]:
     """The files of pegasus' compiled code (one cache stamp covers them all).
 
-    The kernels (``integration/kernels*.py``) and the compiled task-space laws
-    (`LAW_FILES`): a cached law or sample loop has the code of the kernels it calls in it,
-    so a change to any of these files must make every one of them compile again.
+    The kernels (``integration/kernels*.py``), the compiled task-space laws (`LAW_FILES`)
+    and ``integration/kernel_build.py`` (the compile options): a cached law or sample loop
+    has the code of the kernels it calls in it, so a change to any of these files must make
+    every one of them compile again.
     """
     folder = _PACKAGE / "integration"
-    laws = [(_PACKAGE / f).resolve() for f in LAW_FILES]
-    return tuple(sorted([p.resolve() for p in folder.glob("kernels*.py")] + laws))
+    # kernel_build.py: the compile options (a Python wrapper or not) are not in numba's key
+    others = [(_PACKAGE / f).resolve() for f in (*LAW_FILES, "integration/kernel_build.py")]
+    return tuple(sorted([p.resolve() for p in folder.glob("kernels*.py")] + others))
 
 
 def cache_folder(source: Path) -> Path:

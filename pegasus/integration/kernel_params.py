@@ -42,11 +42,12 @@ class PlantArrays(NamedTuple):
     (gravity, wall normal, wall point, k, c: the generated chain function's constants),
     supports_tip (n,) bool, inertia (n, 6, 6) (Pinocchio's [f; n] convention),
     placement_R (n, 3, 3), placement_p (n, 3) [m] in the parent, parent (n,) int (-1: the
-    base), prismatic (n,) bool, tip_joint, has_wall, generated (the chain's generated dynamics),
-    has_friction, has_w1, has_w2, identity (q_urdf = q), gravity (3,) [m/s^2],
+    base), prismatic (n,) bool, tip_joint, has_wall, generated (the chain's generated
+    dynamics), has_friction, has_w1, has_w2, identity (q_urdf = q), gravity (3,) [m/s^2],
     wall_normal, wall_point [m], wall_stiffness [N/m], wall_damping [N s/m], T, T_inv,
-    T_inv_T (q_urdf = T q), sigma0 [N m s/rad], sigma1 [N m/rad], sigma1_fc (sigma1 / Fc) of the Dahl
-    model (eqs 4-5), the Sinusoid disturbances w1 (torque) and w2 (friction) as amplitude,
+    T_inv_T (q_urdf = T q), sigma0 [N m s/rad], sigma1 [N m/rad], sigma1_fc (sigma1 / Fc)
+    of the Dahl model (eqs 4-5), the Sinusoid disturbances w1 (torque) and w2 (friction)
+    as amplitude,
     omega, phase and offset per joint, chain_address (the generated function's address,
     0 if none). The rest is scratch the kernels overwrite (nothing here allocates).
     """
