@@ -10,6 +10,10 @@ Run: python benchmarks/bench_sweep.py [--runs 64] [--duration 2.0] [--repeat 5] 
 
 --cli also times the command line end to end (`pegasus sweep SPEC --workers N`, a new process
 each time, so both worker counts pay the interpreter, imports and the numba cache load).
+
+It also reports the CPU time of this process and of each worker process (Linux: from
+/proc, read before the pool shuts down): the work of a sweep, which on a loaded machine
+tells more than the wall times (a 2-worker sweep on 2 busy cores cannot run 2x faster).
 """
 
 from __future__ import annotations
@@ -25,6 +29,36 @@ from pathlib import Path
 
 from pegasus.control.hinf import riccati as hinf_riccati
 from pegasus.study.sweep import SweepSpec, run_sweep
+from pegasus.study.sweep import runner as sweep_runner
+
+_WORKER_CPU: list[float] = []  # CPU seconds of each worker of the last pool, before shutdown
+
+
+def _proc_cpu(pid: int) -> float:
+    """User + system CPU seconds of process ``pid`` (Linux /proc; NaN elsewhere)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return float("nan")
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _counting_executor(*args: object, **kwargs: object) -> object:
+    """`make_executor` whose handle records its workers' CPU time when it closes."""
+    handle = _make_executor(*args, **kwargs)
+    close = handle.close
+
+    def counted(cancel: bool = False) -> None:
+        procs = getattr(handle.executor, "_processes", None) or {}
+        _WORKER_CPU[:] = [_proc_cpu(pid) for pid in procs]
+        close(cancel)
+
+    handle.close = counted  # type: ignore[method-assign]
+    return handle
+
+
+_make_executor = sweep_runner.make_executor
+sweep_runner.make_executor = _counting_executor  # type: ignore[assignment]
 
 SPEC_TOML = """[sweep]
 base = "paper"
@@ -64,12 +98,17 @@ def once(sp: SweepSpec, workers: int, tmp: Path) -> float:
     # forget the designs of the previous repeat (the same seeded spec): each sweep pays its
     # syntheses, as a new sweep in a new process would
     hinf_riccati._GAMMA_MIN_CACHE.clear()
-    t0 = time.perf_counter()
+    _WORKER_CPU.clear()
+    t0, c0 = time.perf_counter(), time.process_time()
     res = run_sweep(sp, out, workers=workers, progress=False, parquet=False)
     wall = time.perf_counter() - t0
+    CPU[workers].append((time.process_time() - c0, sum(_WORKER_CPU)))
     if res.failed:
         raise SystemExit(f"{res.failed} runs failed: {[r.get('error') for r in res.rows]}")
     return wall
+
+
+CPU: dict[int, list[tuple[float, float]]] = {1: [], 2: []}  # (this process, workers) [s]
 
 
 def main() -> None:
@@ -103,6 +142,12 @@ def main() -> None:
             print(f"  workers={w}: median {med[w]:.2f} s for {a.runs} runs of {a.duration:g} s "
                   f"({a.runs / med[w]:.2f} runs/s; runs {[round(t, 2) for t in ts]})")
         print(f"  speed-up 2 workers / 1 worker: {med[1] / med[2]:.2f}x")
+        if label.startswith("run_sweep"):
+            for w, cs in CPU.items():
+                own = statistics.median(c[0] for c in cs)
+                work = statistics.median(c[1] for c in cs)
+                print(f"  CPU, workers={w}: this process {own:.2f} s, workers {work:.2f} s "
+                      f"(total {own + work:.2f} s)")
 
 
 if __name__ == "__main__":
