@@ -32,10 +32,10 @@ def _median_cmd(cmd: list[str], repeat: int = 5) -> float:
 
 
 _COLD_RUN = (
-    "import time, sys; t = time.perf_counter(); import pegasus; "
+    "import time, sys; t = time.perf_counter(); c = time.process_time(); import pegasus; "
     "from pegasus.scenario import paper_scenario, run_scenario; "
     "run_scenario(paper_scenario(), options=pegasus.IntegratorOptions(method=sys.argv[1])); "
-    "print(time.perf_counter() - t)"
+    "print(time.perf_counter() - t, time.process_time() - c)"
 )
 
 
@@ -51,14 +51,16 @@ def _cold() -> None:
             shutil.copytree(urdf, root / "urdf")
         env = dict(os.environ, PYTHONPATH=str(root), PEGASUS_CACHE_DIR=str(root / "cache"))
 
-        def once(method: str) -> float:
+        def once(method: str) -> str:
             out = subprocess.run([sys.executable, "-c", _COLD_RUN, method], env=env, cwd=root,
                                  check=True, capture_output=True, text=True).stdout
-            return float(out.strip().splitlines()[-1])
+            wall, cpu = (float(x) for x in out.strip().splitlines()[-1].split())
+            return f"{wall:.2f} s (CPU {cpu:.2f} s)"
 
-        print(f"(g) 10 s paper run in a new process: first after install {once('auto'):.2f} s, "
-              f"with the caches {once('auto'):.2f} s, the oracle ('reference') "
-              f"{once('reference'):.2f} s")
+        # the CPU time (one thread compiles) varies less than the wall time on a busy machine
+        print(f"(g) 10 s paper run in a new process: first after install {once('auto')}, "
+              f"with the caches {once('auto')}, the oracle ('reference') {once('reference')}; "
+              f"load average {os.getloadavg()[0]:.2f}")
 
 
 def main() -> None:
