@@ -54,7 +54,7 @@ def main() -> None:
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         env = dict(os.environ, PEGASUS_CACHE_DIR=os.path.join(d, "cache"))
-        out = subprocess.run([sys.executable, "-c", _PROFILE, str(a.top)], env=env,
+        out = subprocess.run([sys.executable, "-c", _PROFILE, str(a.top)], env=env, cwd=d,
                              check=True, capture_output=True, text=True).stdout
     print(f"command: python benchmarks/bench_compile.py --top {a.top}")
     print(f"load average before: {os.getloadavg()[0]:.2f}")
