@@ -7,6 +7,7 @@ Run: python benchmarks/bench_scenario.py [--method auto|compiled|reference]
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -29,11 +30,12 @@ def main() -> None:
     a = ap.parse_args()
     opts = IntegratorOptions(method=a.method, rtol=a.rtol, atol=a.atol)
     scenario.run(a.mode, 0.01, options=opts)  # warm-up / JIT
-    walls, res = [], None
+    walls, cpus, res = [], [], None
     for _ in range(a.repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         res = scenario.run(a.mode, a.duration, options=opts)
         walls.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
     assert res is not None
     w = statistics.median(walls)
     print(f"command: python benchmarks/bench_scenario.py --method {a.method} --mode {a.mode} "
@@ -41,6 +43,9 @@ def main() -> None:
     print(f"method={res.info['method']} mode={a.mode} duration={a.duration} s")
     print(f"wall time median {w:.3f} s (runs {[round(x, 3) for x in walls]})")
     print(f"real-time factor {a.duration / w:.2f}x")
+    # CPU time of this (single-threaded) run: less disturbed by other jobs than the wall time
+    print(f"CPU time median {statistics.median(cpus):.3f} s, fastest {min(cpus):.3f} s; "
+          f"load average {os.getloadavg()[0]:.2f}")
     print(f"rhs evaluations {res.info['rhs_evaluations']}  steps {res.info['steps']}  "
           f"rejected {res.info['rejected_steps']}  reversals {res.info['velocity_reversals']}")
     print(f"events {len(res.events)} (onsets {len(res.onsets)})")

@@ -1,13 +1,13 @@
 """Time spent compiling numba kernels, kept out of a run's wall time and real-time factor.
 
-The first compiled run after an install has numba compile the kernels (about 20 s on a
+The first compiled run after an install has numba compile the kernels (about 30 s on a
 2-core machine, `benchmarks/bench_startup.py --cold`); later runs load them from numba's
 disk cache (well under a second). `measure` counts, while a run executes, the time numba
 holds its compiler lock (compiling, or loading compiled code from the cache), so the
 simulator can report that time separately (``info["compile_time_s"]``) and subtract it from
 ``info["wall_time_s"]``. When numba really compiles (a cache miss, numba's
 ``numba:compile`` event), the first time in a process it says so once on stderr:
-``pegasus: compiling kernels once (about 20 s) ...`` (not for the functions registered
+``pegasus: compiling kernels once (about 30 s) ...`` (not for the functions registered
 with `quiet`: a user's compiled law and its sample loop, compiled in every process).
 
 `measure` imports numba if it is not imported yet (it used to measure nothing then, and the
@@ -26,9 +26,10 @@ import time
 from collections.abc import Iterator
 from typing import Any
 
-#: Measured cold start of the paper run on 2 cores: 18.4 s (README, Performance); the
-#: message rounds it up, since a generated chain for a new robot adds 0.7-4.3 s.
-COLD_COMPILE_ESTIMATE_S = 20
+#: Measured cold start of the paper run on 2 cores: 27.9 s of CPU (docs/notes-perf.md,
+#: sixth pass, `benchmarks/bench_compile.py`); the message rounds it up, since a generated
+#: chain for a new robot adds 0.7-4.3 s.
+COLD_COMPILE_ESTIMATE_S = 30
 
 _announced = threading.Event()
 # numba functions compiled in every process (a user's compiled law and the sample loop made
