@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 
 from pegasus.integration.layouts import (
-    FLAG_TIP_JOINT,
     FORCE,
     GAP,
     GRAVITY,
@@ -196,15 +195,12 @@ class _Chain:
 
     @classmethod
     def unpack(cls, P: Any) -> _Chain:
-        """From the plant's packed arrays (`PlantArrays` or `ChainModel`, read by name)."""
-        ji = P.joints
+        """From a `ChainModel` or a `PlantArrays` (the same fields, read by name)."""
         return cls(
-            parent=[int(j) for j in ji[:, 0]],
-            revolute=[int(k) == 0 for k in ji[:, 1]],
+            parent=[int(j) for j in P.parent], revolute=[not bool(k) for k in P.prismatic],
             axis=P.axis, inertia=P.inertia, placement_R=P.placement_R,
-            placement_p=P.placement_p,
-            gravity=P.chain_constants[GRAVITY : GRAVITY + 3],
-            tip_joint=int(P.packed_flags[FLAG_TIP_JOINT]), tip_offset=P.tip_offset,
+            placement_p=P.placement_p, gravity=P.chain_constants[GRAVITY : GRAVITY + 3],
+            tip_joint=int(P.tip_joint), tip_offset=P.tip_offset,
             supports_tip=[bool(x) for x in P.supports_tip],
         )
 
@@ -404,8 +400,8 @@ _HEADER = [
 ]
 
 
-def chain_source(P: tuple[Any, ...]) -> str:
-    """The generated source of `chain_dynamics` for the chain packed in P."""
+def chain_source(P: Any) -> str:
+    """The generated source of `chain_dynamics` for the chain in P (`ChainModel`, `PlantArrays`)."""
     ch = _Chain.unpack(P)
     e = _Emitter()
     kin = _emit_kinematics(e, ch)

@@ -3,7 +3,7 @@
 The code is generated for one robot's chain and compiled by numba.
 
 What: `chain_dynamics(P)` returns a numba ``cfunc`` of signature
-``void(q*, v*, tau*, mf*, mode*, a*, info*)`` for the chain packed in P
+``void(q*, v*, tau*, mf*, mode*, a*, info*)`` for the chain in P
 (`pegasus.integration.kernel_params`), all arrays float64 in URDF coordinates and SI units:
 
 * q, v, tau (n,): joint positions [rad or m], velocities, torques [N m or N] (the torque that
@@ -63,7 +63,7 @@ import numpy as np
 from pegasus import _safe_io
 from pegasus.errors import CacheWarning
 from pegasus.integration.chain_emitter import chain_source
-from pegasus.integration.layouts import FLAG_TIP_JOINT, GRAVITY
+from pegasus.integration.layouts import GRAVITY
 
 __all__ = [
     "cache_dir",
@@ -171,17 +171,19 @@ def _compile(src: str, key: str, path: Path | None) -> Any:
 def _model_key(P: Any) -> bytes:
     """A digest of every model constant the generated source depends on (shapes included)."""
     h = hashlib.sha256()
-    for a in (P.joints, P.axis, P.inertia, P.placement_R, P.placement_p,
-              P.packed_flags[FLAG_TIP_JOINT : FLAG_TIP_JOINT + 1], P.tip_offset,
-              P.supports_tip, P.chain_constants[GRAVITY : GRAVITY + 3]):
+    for a in (P.parent, np.asarray(P.prismatic, dtype=np.int64), P.axis, P.inertia,
+              P.placement_R, P.placement_p, np.array([P.tip_joint], dtype=np.int64),
+              P.tip_offset, P.supports_tip, P.chain_constants[GRAVITY : GRAVITY + 3]):
         arr = np.ascontiguousarray(a)
         h.update(f"{arr.dtype.str}{arr.shape}".encode())
         h.update(arr.tobytes())
     return h.digest()
 
 
-def chain_dynamics(P: tuple[Any, ...]) -> Any:
-    """The compiled ``cfunc`` of the chain packed in P (generated, cached by source hash).
+def chain_dynamics(P: Any) -> Any:
+    """The compiled ``cfunc`` of the chain in P (generated, cached by source hash).
+
+    P: a `pegasus.integration.kernel_params.ChainModel` or `PlantArrays` (read by name).
 
     In one process a chain already seen (equal model constants) costs a dictionary lookup;
     otherwise the source is generated (~4 ms for the Pegasus arm) and loaded from the disk
@@ -195,7 +197,7 @@ def chain_dynamics(P: tuple[Any, ...]) -> Any:
         return _chain_dynamics_locked(P, model_key)
 
 
-def _chain_dynamics_locked(P: tuple[Any, ...], model_key: bytes) -> Any:
+def _chain_dynamics_locked(P: Any, model_key: bytes) -> Any:
     fn = _FUNCTIONS.get(model_key)
     if fn is not None:
         return fn

@@ -1,10 +1,12 @@
 """Packing of a plant into the named arrays the compiled kernels read (`PlantArrays`).
 
 One `PlantArrays` per simulation (its scratch arrays are overwritten by the kernels, so two
-threads must not share one). The first thirteen fields keep the packed layout that the code
-generator of a robot's chain reads (`pegasus.integration.codegen`: P[0] joints, P[1] axes,
-P[2] packed flags, P[3] tip offset, P[4] chain constants, P[5] supports_tip, P[6] inertias,
-P[11], P[12] placements); the kernels read the named fields only.
+threads must not share one). The code generator of a robot's chain
+(`pegasus.integration.codegen`) reads the chain's constants by name, from a `ChainModel`
+(before the plant's arrays exist) or from the same fields of a `PlantArrays`; the kernels
+read the named fields only. `PlantArrays` has no field the kernels do not read: numba builds a
+Python wrapper that unboxes every field for each kernel Python calls, and passes the
+tuple flattened, field by field, at every call (docs/notes-perf.md, sixth pass).
 
 `_kernel_params` returns None when the model or the inputs are outside what the kernels
 implement (joints other than revolute / prismatic / continuous on one axis each, a tip frame
@@ -36,50 +38,46 @@ IntArray = NDArray[np.int64]
 class ChainModel(NamedTuple):
     """The chain's constants the code generator reads (`pegasus.integration.codegen`).
 
-    The fields of the same names in `PlantArrays` (which the generator also accepts).
+    The fields of the same names in `PlantArrays` (which the generator also accepts): parent
+    (n,) int (-1: the base), prismatic (n,) bool, axis (n, 3), inertia (n, 6, 6),
+    placement_R (n, 3, 3), placement_p (n, 3) [m], chain_constants (11,)
+    (`pegasus.integration.layouts`), tip_joint, tip_offset (3,) [m], supports_tip (n,) bool.
     """
 
-    joints: IntArray
+    parent: IntArray
+    prismatic: Any
     axis: FloatArray
-    packed_flags: IntArray
-    tip_offset: FloatArray
-    chain_constants: FloatArray
-    supports_tip: Any
     inertia: FloatArray
     placement_R: FloatArray
     placement_p: FloatArray
+    chain_constants: FloatArray
+    tip_joint: int
+    tip_offset: FloatArray
+    supports_tip: Any
 
 
 class PlantArrays(NamedTuple):
     """The plant as the kernels read it (n joints; SI units, URDF coordinates unless said).
 
-    Model: joints (n, 2) int [parent index (-1: base), kind (0 revolute, 1 prismatic)],
-    axis (n, 3), packed_flags (7,) int (for the code generator), tip_offset (3,) [m] in the
-    tip joint, chain_constants (11,) (gravity, wall normal, wall point, k, c: the generated
-    chain function's constants), supports_tip (n,) bool, inertia (n, 6, 6) (Pinocchio's
-    [f; n] convention), coordinate_maps (3, n, n) = [T, T^-1, T^-T] of q_urdf = T q,
-    friction_params (3, n), w1_params, w2_params (4, n), placement_R (n, 3, 3),
-    placement_p (n, 3) [m] in the parent; then the same by name: parent (n,) int,
-    prismatic (n,) bool, tip_joint, has_wall, generated (the chain's generated dynamics),
-    has_friction, has_w1, has_w2, identity (q_urdf = q), gravity (3,) [m/s^2],
+    Model: axis (n, 3), tip_offset (3,) [m] in the tip joint, chain_constants (11,)
+    (gravity, wall normal, wall point, k, c: the generated chain function's constants),
+    supports_tip (n,) bool, inertia (n, 6, 6) (Pinocchio's [f; n] convention),
+    placement_R (n, 3, 3), placement_p (n, 3) [m] in the parent, parent (n,) int (-1: the
+    base), prismatic (n,) bool, tip_joint, has_wall, generated (the chain's generated
+    dynamics), has_friction, has_w1, has_w2, identity (q_urdf = q), gravity (3,) [m/s^2],
     wall_normal, wall_point [m], wall_stiffness [N/m], wall_damping [N s/m], T, T_inv,
-    T_inv_T, sigma0 [N m s/rad], sigma1 [N m/rad], sigma1_fc (sigma1 / Fc) of the Dahl
-    model (eqs 4-5), the Sinusoid disturbances w1 (torque) and w2 (friction) as amplitude,
+    T_inv_T (q_urdf = T q), sigma0 [N m s/rad], sigma1 [N m/rad], sigma1_fc (sigma1 / Fc)
+    of the Dahl model (eqs 4-5), the Sinusoid disturbances w1 (torque) and w2 (friction)
+    as amplitude,
     omega, phase and offset per joint, chain_address (the generated function's address,
     0 if none). The rest is scratch the kernels overwrite (nothing here allocates).
     """
 
-    joints: IntArray
     axis: FloatArray
-    packed_flags: IntArray
     tip_offset: FloatArray
     chain_constants: FloatArray
     supports_tip: Any
     inertia: FloatArray
-    coordinate_maps: FloatArray
-    friction_params: FloatArray
-    w1_params: FloatArray
-    w2_params: FloatArray
     placement_R: FloatArray
     placement_p: FloatArray
     parent: IntArray
@@ -211,14 +209,6 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> PlantArrays | None
         mf[L.WALL_POINT : L.WALL_POINT + 3] = plant.wp
         mf[L.WALL_STIFFNESS] = plant.k
         mf[L.WALL_DAMPING] = plant.c
-    mi = np.zeros(L.N_FLAGS, dtype=np.int64)
-    mi[L.FLAG_TIP_JOINT] = fj
-    mi[L.FLAG_HAS_WALL] = plant.wall is not None
-    mi[L.FLAG_GENERATED] = generated
-    mi[L.FLAG_HAS_FRICTION] = plant.friction is not None
-    mi[L.FLAG_HAS_W1] = plant.w1 is not None
-    mi[L.FLAG_HAS_W2] = plant.w2 is not None
-    mi[L.FLAG_IDENTITY] = plant.identity
     Tm = np.array([plant.T, plant.T_inv, plant.T_inv_T], dtype=float)
     frc = np.zeros((3, n))
     if plant.friction is not None:
@@ -229,9 +219,9 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> PlantArrays | None
     address = 0
     if generated:
         # the code generator reads the chain's constants by name
-        chain = ChainModel(joints=ji, axis=jA, packed_flags=mi, tip_offset=fp,
-                           chain_constants=mf, supports_tip=anc, inertia=inert,
-                           placement_R=jR, placement_p=jP)
+        chain = ChainModel(parent=ji[:, 0].copy(), prismatic=ji[:, 1] == 1, axis=jA,
+                           inertia=inert, placement_R=jR, placement_p=jP, chain_constants=mf,
+                           tip_joint=fj, tip_offset=fp, supports_tip=anc)
         try:
             address = int(codegen.chain_dynamics(chain).address)
         except Exception as exc:  # noqa: BLE001 - any failure: the generic kernels still work
@@ -241,7 +231,7 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> PlantArrays | None
                 "IntegratorOptions(generated_dynamics=False) to silence this)",
                 type(exc).__name__, exc,
             )
-            mi[L.FLAG_GENERATED] = 0
+            generated = False
     has_wall = plant.wall is not None
     has_friction = plant.friction is not None
 
@@ -249,9 +239,10 @@ def _kernel_params(plant: _Plant, generated: bool = False) -> PlantArrays | None
         return np.zeros(shape)
 
     return PlantArrays(
-        ji, jA, mi, fp, mf, anc, inert, Tm, frc, w1, w2, jR, jP,
+        axis=jA, tip_offset=fp, chain_constants=mf, supports_tip=anc, inertia=inert,
+        placement_R=jR, placement_p=jP,
         parent=ji[:, 0].copy(), prismatic=ji[:, 1] == 1, tip_joint=fj,
-        has_wall=has_wall, generated=bool(mi[L.FLAG_GENERATED]), has_friction=has_friction,
+        has_wall=has_wall, generated=bool(generated), has_friction=has_friction,
         has_w1=plant.w1 is not None, has_w2=plant.w2 is not None,
         identity=bool(plant.identity),
         gravity=mf[L.GRAVITY : L.GRAVITY + 3].copy(),

@@ -11,7 +11,8 @@ spatial conventions: motion [v; w], force [f; n]). Units as everywhere: SI, rad,
 Why: a Python-level right-hand side costs ~100 us (Pinocchio calls and small numpy arrays,
 ~17 calls per control sample); here the whole control interval is one call.
 
-How: every function here is also valid (slow) Python; `_compiled()` imports numba on first
+How: every function here is also valid (slow) Python; `_compiled()`
+(`pegasus.integration.kernel_build`) imports numba on first
 use (never at ``import pegasus``), replaces these module globals by their ``numba.njit(
 cache=True, _nrt=False)`` versions (cached on disk in ``$PEGASUS_CACHE_DIR/numba``, see
 `pegasus.integration._numba_cache`; no reference
@@ -29,7 +30,6 @@ from __future__ import annotations
 
 import importlib
 import math
-import types
 from typing import Any
 
 from pegasus.control.compiled import Sample
@@ -436,122 +436,22 @@ def _k_check(y: Any, n: int, max_speed: float, ctr: Any, max_evals: int) -> int:
     return _ST_DONE
 
 
-_KERNEL_NAMES = (
-    "_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_force_act", "_k_motion_inv",
-    "_k_rot_block", "_k_add_congruence", "_k_base_acceleration",
-    "_k_rot", "_k_fk", "_k_tip",
-    "_k_tip_jacobian", "_k_contact_u", "_k_bodies", "_k_aba", "_k_nle", "_k_crba", "_k_sign",
-    "_k_filtered_difference", "_k_dahl_estimate", "_k_attenuator",
-    "_k_estimate", "_k_model_terms", "_k_force_set_point", "_k_force_feedforward",
-    "_k_smc", "_k_ct", "_k_pd", "_k_rhs", "_k_sample_info",
-    "_k_gap", "_k_dp", "_hermite_root", "_k_reversal", "_k_advance", "_k_interval",
-    "_k_force_sensor", "_k_samples",
-
-    "_k_check",
-)
-_KERNELS: dict[str, Any] = {}
-#: the modules the kernels are split into (`kernels` itself: rhs, step, interval, sample loop)
-_KERNEL_MODULES = ("pegasus.integration.kernels_spatial", "pegasus.integration.kernels_rigid_body",
-                   "pegasus.integration.kernels_laws", "pegasus.integration.kernels_sensor")
-_INLINE = ("_mm_into", "_mv_into", "_mtv_into", "_dot", "_k_force_act", "_k_motion_inv",
-           "_k_rot_block", "_k_add_congruence",
-           "_k_base_acceleration", "_k_rot", "_k_tip", "_k_rhs", "_k_gap", "_k_estimate",
-           "_k_model_terms", "_k_filtered_difference", "_k_dahl_estimate", "_k_attenuator",
-           "_k_force_set_point", "_k_force_feedforward")
-
-
-
-
 def _call_chain(addr: int, q: Any, v: Any, tau: Any, mf: Any, mode: Any, a: Any,
                 info: Any) -> None:
     """Call the generated chain function at addr (`_compiled` puts numba's intrinsic here)."""
     raise RuntimeError("generated chain dynamics need the compiled kernels")
 
 
-def numba_available() -> bool:
-    """True if numba can be imported (the "compiled" method is then available)."""
-    try:
-        importlib.import_module("numba")
-    except ImportError:
-        return False
-    return True
+
+# the compilation of the kernels (`_compiled`, `_compiled_kernels`, `samples_loop`,
+# `numba_available`, ...) lives in `pegasus.integration.kernel_build`; its names still
+# import from here
+_BUILD_NAMES = ("_KERNEL_NAMES", "_KERNELS", "_KERNEL_MODULES", "_INLINE", "_PYTHON_CALLED",
+                "numba_available", "_no_nrt", "_compiled", "_PythonKernels", "_compiled_kernels",
+                "_LOOPS", "_BUILTIN_LAWS", "_CACHED_LAWS", "mark_cached_law", "samples_loop")
 
 
-def _no_nrt() -> dict[str, bool]:
-    """``{"_nrt": False}`` where numba has that (private, long-standing) option, else {}.
-
-    Without it the kernels are the same code with reference counting: correct, ~2x slower.
-    """
-    cpu = importlib.import_module("numba.core.cpu")
-    return {"_nrt": False} if hasattr(getattr(cpu, "CPUTargetOptions", None), "_nrt") else {}
-
-
-def _compiled() -> dict[str, Any]:
-    """The numba-compiled kernels (compiled once, cached on disk by numba).
-
-    Compiled without numba's reference-counting runtime (``_nrt=False``): the kernels
-    allocate nothing (every array they touch is an argument, a view of one, or in P), so
-    they need no reference counts, and numba's increments and decrements of the meminfo of
-    each of P's ~27 arrays at every non-inlined call cost ~0.4 us per call (the 10 s paper
-    run: 0.226 s -> 0.092 s). A kernel that allocated would not compile.
-    """
-    if not _KERNELS:
-        numba = importlib.import_module("numba")
-        from pegasus.integration._numba_cache import kernel_cache_ok
-
-        cache = kernel_cache_ok()  # numba's pickles only in the verified private folder
-        g = globals()
-        g["_call_chain"] = importlib.import_module(
-            "pegasus.integration._chain_call"
-        ).call_chain
-        for name in _KERNEL_NAMES:
-            _KERNELS[name + "_py"] = g[name]
-        mods = [g] + [vars(importlib.import_module(m)) for m in _KERNEL_MODULES]
-        for name in _KERNEL_NAMES:
-            opts = {"inline": "always"} if name in _INLINE else {}
-            jitted = numba.njit(cache=cache, nogil=True, **_no_nrt(), **opts)(g[name])
-            for mg in mods:  # every kernel module resolves its globals to the compiled one
-                if name in mg:
-                    mg[name] = jitted
-        g["_law"] = g["_k_smc"]  # the law of the cached `_k_samples`, resolved when compiled
-        for name in _KERNEL_NAMES:
-            _KERNELS[name] = g[name]
-    return _KERNELS
-
-
-_LOOPS: dict[Any, Any] = {}
-_BUILTIN_LAWS = ("_k_pd", "_k_ct")  # laws of pegasus besides `_k_smc` whose loops are disk-cached
-
-
-def samples_loop(law: Any) -> Any:
-    """`_k_samples` calling ``law`` (a numba function): compiled once per law and process.
-
-    The paper's law gets the module's own, disk-cached `_k_samples`. For any other law the
-    loop is the same code with ``_law`` bound to it. pegasus' own laws (`_BUILTIN_LAWS`, with
-    parameter types of their own, which key their entries of the shared disk cache) are
-    cached; a user's law is compiled in memory: numba's cache keys a loop by its argument
-    types, not by the law it calls, so a cached loop could run another law of the same
-    parameter type.
-    """
-    kern = _compiled()
-    if law is kern["_k_smc"]:
-        return kern["_k_samples"]
-    loop = _LOOPS.get(law)
-    if loop is None:
-        numba = importlib.import_module("numba")
-        from pegasus.integration._numba_cache import kernel_cache_ok
-
-        builtin = any(law is kern[name] for name in _BUILTIN_LAWS)
-        src = kern["_k_samples_py"]
-        fn = types.FunctionType(src.__code__, {**globals(), "_law": law}, "_k_samples")
-        fn.__doc__ = src.__doc__
-        cache = builtin and kernel_cache_ok()
-        loop = numba.njit(cache=cache, nogil=True, **_no_nrt())(fn)
-        if not builtin:
-            from pegasus.integration import compile_clock
-
-            compile_clock.quiet(loop)
-            compile_clock.quiet(law)
-        _LOOPS[law] = loop
-    return loop
-
+def __getattr__(name: str) -> Any:
+    if name in _BUILD_NAMES:
+        return getattr(importlib.import_module("pegasus.integration.kernel_build"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

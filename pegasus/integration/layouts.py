@@ -39,16 +39,6 @@ WALL_STIFFNESS = 9  #: k [N/m]
 WALL_DAMPING = 10  #: c [N s/m]
 CHAIN_CONSTANTS_SIZE = 11
 
-# the packed flags: int64 (N_FLAGS,), `PlantArrays.packed_flags` (read by the code generator)
-FLAG_TIP_JOINT = 0  #: index of the joint that carries the tip frame
-FLAG_HAS_WALL = 1
-FLAG_GENERATED = 2  #: the chain's generated dynamics are used
-FLAG_HAS_FRICTION = 3
-FLAG_HAS_W1 = 4
-FLAG_HAS_W2 = 5
-FLAG_IDENTITY = 6  #: q_urdf = q
-N_FLAGS = 7
-
 # the generated chain function's mode: float64 array (1,), `PlantArrays.chain_mode`
 MODE = 0  #: the entry that holds the mode
 MODE_SAMPLE_INFO = 0.0  #: kinematics and wall only (the sample information)
