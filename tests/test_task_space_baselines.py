@@ -105,7 +105,8 @@ def test_admittance_virtual_dynamics_and_zero_force_error(slider: RobotModel) ->
         ctrl.torque(m)
     t = 0.5
     exact = (F_D - F) / Ka * (1 - (1 + 10 * t) * math.exp(-10 * t))
-    # state [q_prev, v_hat, e, e']; semi-implicit Euler at w Ts = 1e-3
+    # state [q_prev, v_hat, e, e']; backward Euler at w Ts = 1e-3: a relative error of
+    # about w Ts at the time scale 1 / w (a first-order method), within 2e-3
     assert ctrl.state[2] == pytest.approx(exact, rel=2e-3)
     closed = AdmittanceController(slider, [X_WALL + 0.01], NORMAL, mass=1.0, damping=500.0,
                                   stiffness=0.0, force_ref=F_D, inner_stiffness=3000.0,
@@ -140,3 +141,171 @@ def test_negative_scenario_gain_names_the_key() -> None:
     data = {"controller": {"kind": "parallel", "parallel_force_integral_gain_1_s": -2.0}}
     with pytest.raises(ScenarioError, match="controller.parallel_force_integral_gain_1_s"):
         Scenario.from_dict(data).validate()
+
+
+def test_parallel_closed_loop_is_its_third_order_linear_system(slider: RobotModel) -> None:
+    """In contact: m x'' = K_p (x_d - x) - D x' + F_d + k_f e_F + k_i I - F, I' = e_F.
+
+    e_F = F_d - F, F = k (x - x_w). From 1 mm into the wall at rest the loop stays in contact,
+    so the slider follows this linear system exactly; its solution is exp(A t) x(0).
+    """
+    from scipy.linalg import expm
+
+    Kp, D, kf, ki = 1000.0, 60.0, 0.2, 5.0
+    x_d = X_WALL + F_D / K_WALL - 0.004  # a model wall 4 mm off: the integral must act
+    ctrl = ParallelForcePositionController(slider, [x_d], NORMAL, position_stiffness=Kp,
+                                           damping=D, force_ref=F_D, force_gain=kf,
+                                           force_integral_gain=ki)
+    x0 = X_WALL + 0.001
+    r = pegasus.simulate(slider, q0=[x0], duration=1.0, wall=WALL, controller=ctrl,
+                         control_rate=1e4, allow_initial_penetration=True)
+    assert r.metrics["rebounds"] == 0 and np.all(r.contact_force > 0)
+    # state y = (x - x_w, x', I): y' = A y + b
+    k = K_WALL
+    A = np.array([[0.0, 1.0, 0.0],
+                  [-(Kp + (1 + kf) * k) / MASS, -D / MASS, ki / MASS],
+                  [-k, 0.0, 0.0]])
+    b = np.array([0.0, (Kp * (x_d - X_WALL) + (1 + kf) * F_D) / MASS, F_D])
+    y_eq = np.linalg.solve(A, -b)
+    exact = [y_eq + expm(A * t) @ (np.array([x0 - X_WALL, 0.0, 0.0]) - y_eq) for t in r.t]
+    x_exact = X_WALL + np.array(exact)[:, 0]
+    # zero-order hold at 10 kHz: a delay Ts / 2 = 5e-5 s on a loop of w ~ 35 rad/s moves the
+    # response by w Ts / 2 = 0.2 % of the 13 mm swing; 1 % of it is allowed
+    swing = float(np.max(np.abs(x_exact - x0)))
+    assert np.max(np.abs(r.q[:, 0] - x_exact)) < 0.01 * swing
+    assert abs(r.contact_force[-1] - F_D) < 0.01 * F_D  # the integral removed the offset
+
+
+def test_admittance_force_follows_the_damper_time_constant(slider: RobotModel) -> None:
+    """After contact, D_a e' = F_d - F with F = k_eff e: F -> F_d as 1 - exp(-t / tau).
+
+    tau = D_a / k_eff, k_eff = k K_i / (k + K_i) (the wall and the inner loop in series).
+    The inner loop (w_i = sqrt(K_i / m) = 39 rad/s) lags the reference by about
+    2 zeta / w_i = 0.04 s; against tau = 0.33 s that is a force error of at most
+    F_d (1 - exp(-0.04 / 0.33)) = 2.9 N at the start: 3.5 N is allowed, 0.1 N after 2 s.
+    """
+    Da, Ki, Di = 250.0, 3000.0, 2 * math.sqrt(3000.0 * MASS)
+    ctrl = AdmittanceController(slider, [X_WALL + 0.01], NORMAL, mass=1.0, damping=Da,
+                                stiffness=0.0, force_ref=F_D, inner_stiffness=Ki,
+                                inner_damping=Di)
+    r = _run(slider, ctrl, 3.0, rate=1e3, q0=X_WALL - 0.02)
+    assert r.metrics["contacts"] == 1 and r.metrics["rebounds"] == 0
+    t_c = r.metrics["first_impact_time_s"]
+    # the reference walks at F_d / D_a; the inner loop tracks that ramp with a constant lag,
+    # its start transient (1 + w_i t) exp(-w_i t) is 7e-4 after the 0.2 s approach
+    assert r.metrics["impact_velocity_m_s"] == pytest.approx(F_D / Da, rel=0.01)
+    tau = Da / (K_WALL * Ki / (K_WALL + Ki))
+    after = r.t > t_c + 0.1
+    model = F_D * (1 - np.exp(-(r.t[after] - t_c) / tau))
+    assert np.max(np.abs(r.contact_force[after] - model)) < 3.5
+    assert abs(r.contact_force[-1] - F_D) < 0.1
+
+
+def test_impedance_approach_meets_the_wall_at_the_approach_speed(slider: RobotModel) -> None:
+    """The reference moves at v_a with xdot_r = v_a: the tip tracks it and hits at v_a.
+
+    The loop (zeta = 1, w = 50 rad/s) tracks a ramp with its velocity fed forward with no
+    lag once the start transient (exp(-w t), gone after 0.2 s) has decayed; the tip starts
+    20 mm before the wall (0.4 s at 0.05 m/s). Then F_r ramps with the reference's depth in
+    the model wall and the force settles at F_d.
+    """
+    from pegasus.control.cartesian_gains import CartesianGains
+
+    w, va = 50.0, 0.05
+    gains = CartesianGains.isotropic(MASS * w**2, 2 * MASS * w)
+    ctrl = ImpedanceController(slider, [X_WALL + F_D / K_WALL], NORMAL, gains=gains,
+                               force_ref=F_D, approach_speed=va, model_wall=WALL)
+    r = _run(slider, ctrl, 2.0, rate=1e3, q0=X_WALL - 0.02)
+    assert r.metrics["contacts"] == 1 and r.metrics["rebounds"] == 0
+    assert r.metrics["first_impact_time_s"] == pytest.approx(0.4, abs=0.01)
+    v_impact = float(r.metrics["impact_velocity_m_s"])
+    assert v_impact == pytest.approx(va, rel=0.02)
+    assert abs(r.contact_force[-1] - F_D) < 0.01 * F_D
+
+
+@pytest.mark.parametrize("mode", ["full", "output"])
+def test_sampled_damping_limit_is_two_mass_over_ts(slider: RobotModel, mode: str) -> None:
+    """Held damping -D xdot_k on a mass m: xdot_{k+1} = (1 - Ts D / m) xdot_k.
+
+    Stable iff D < 2 m / Ts (4000 N s/m at 1 kHz on 2 kg), in full state and with the
+    filtered difference of output feedback alike (cartesian_gains' derivation): at 0.95 of
+    the limit the speed decays, at 1.05 it grows by 1.1 per sample until SimulationDiverged.
+    """
+    from pegasus.control.cartesian_gains import sampled_damping_number
+    from pegasus.errors import SimulationDiverged
+
+    rate, limit = 1e3, 2 * MASS * 1e3
+    assert sampled_damping_number(slider, [0.0], limit * np.eye(3), 1 / rate) == \
+        pytest.approx(2.0, rel=1e-12)
+
+    def run(d: float):
+        ctrl = ImpedanceController(slider, [-0.3], NORMAL, stiffness_normal=0.0,
+                                   stiffness_tangent=0.0, damping_normal=d,
+                                   damping_tangent=d, mode=mode)
+        return pegasus.simulate(slider, q0=[-0.3], v0=[0.2], duration=0.5, wall=WALL,
+                                controller=ctrl, control_rate=rate)
+
+    inside = run(0.95 * limit)
+    assert np.max(np.abs(inside.v[inside.t > 0.2])) < 1e-6  # 0.9^200 of 0.2 m/s
+    with pytest.raises(SimulationDiverged):
+        run(1.05 * limit)
+
+
+def test_scenario_damping_beyond_the_sampled_limit_names_the_key() -> None:
+    """60 N s/m on the Pegasus at 250 Hz: Ts J M^-1 J^T D = 5.3 at Table 2's start."""
+    from pegasus.scenario import build
+
+    sc = pegasus.paper_scenario().replace(**{
+        "simulation.control_rate_hz": 250.0, "controller.impedance_damping_normal_N_s_m": 60.0,
+        "controller.impedance_damping_tangent_N_s_m": 60.0})
+    with pytest.raises(ScenarioError, match="controller.impedance_damping_normal_N_s_m = 60"):
+        build(sc, controller="impedance")
+    ok = sc.replace(**{"simulation.control_rate_hz": 1000.0})  # 1.3 < 2 at 1 kHz
+    assert build(ok, controller="impedance").controller.gains.damping[0, 0] == 60.0
+
+
+@pytest.mark.parametrize("key,value", [
+    ("impedance_damping_ratio", -1.0), ("impedance_bandwidth_rad_s", 0.0),
+    ("admittance_inner_bandwidth_rad_s", -5.0), ("parallel_damping_ratio", float("nan")),
+    ("parallel_approach_speed_m_s", -0.1), ("impedance_approach_speed_m_s", -0.1),
+])
+def test_bad_ratio_bandwidth_and_speed_keys_name_the_key(key: str, value: float) -> None:
+    data = {"controller": {"kind": "impedance", key: value}}
+    with pytest.raises(ScenarioError, match=f"controller.{key}"):
+        Scenario.from_dict(data).validate()
+
+
+def test_half_a_raw_pair_is_a_scenario_error() -> None:
+    from pegasus.scenario import build
+
+    sc = pegasus.paper_scenario().replace(
+        **{"controller.impedance_stiffness_normal_N_m": 800.0})
+    with pytest.raises(ScenarioError, match="impedance_stiffness_tangent_N_m"):
+        build(sc, controller="impedance")
+
+
+def test_bandwidth_gains_are_the_apparent_mass_design() -> None:
+    """By default K = w^2 Lambda(q_d), D = 2 zeta w Lambda(q_d); N/m keys take precedence."""
+    from pegasus.control.cartesian_gains import apparent_mass
+    from pegasus.scenario import build
+
+    s = build(pegasus.paper_scenario(), controller="parallel")
+    lam = apparent_mass(s.robot, s.q_d)
+    c = s.scenario.controller
+    w, z = c.parallel_bandwidth_rad_s, c.parallel_damping_ratio
+    np.testing.assert_allclose(s.controller.gains.stiffness, w**2 * lam, rtol=1e-12)
+    np.testing.assert_allclose(s.controller.gains.damping, 2 * z * w * lam, rtol=1e-9)
+    raw = build(pegasus.paper_scenario().replace(
+        **{"controller.parallel_stiffness_N_m": 700.0}), controller="parallel")
+    np.testing.assert_allclose(raw.controller.gains.stiffness, 700.0 * np.eye(3), atol=1e-12)
+    # the damping ratio on that K: Lambda^-1 D has eigenvalues 2 zeta sqrt(K / Lambda_i)
+    ev = np.sort(np.real(np.linalg.eigvals(np.linalg.inv(lam) @ raw.controller.gains.damping)))
+    ev_k = np.sort(np.linalg.eigvalsh(np.linalg.inv(lam)))
+    np.testing.assert_allclose(ev, 2 * z * np.sqrt(700.0 * ev_k), rtol=1e-9)
+
+
+def test_cartesian_gains_reject_an_indefinite_matrix() -> None:
+    from pegasus.control.cartesian_gains import CartesianGains
+
+    with pytest.raises(ParameterError, match="positive semi-definite"):
+        CartesianGains(np.diag([1.0, -1.0, 1.0]), np.eye(3))

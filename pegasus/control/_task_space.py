@@ -40,7 +40,7 @@ FloatArray = NDArray[np.float64]
 
 _KERNEL_DEPS = ("_k_fk", "_k_tip", "_k_tip_jacobian", "_k_bodies", "_k_nle", "_mv_into",
                 "_mm_into", "_mtv_into")
-_HELPERS = ("_task_terms", "_velocity", "_add_jt", "_add_null_space")
+_HELPERS = ("_task_terms", "_velocity", "_add_jt", "_add_null_space", "_approach")
 _PUBLIC = {"task_terms": "_task_terms", "velocity": "_velocity", "add_jt": "_add_jt",
            "add_null_space": "_add_null_space"}  # the names `pegasus.control.task_space` gives
 _COMPILED: dict[str, Any] = {}
@@ -96,6 +96,48 @@ def _add_jt(J: Any, f: Any, tau: Any) -> None:
     """Tau += J^T f (J (3, n), f (3,))."""
     for j in range(tau.shape[0]):
         tau[j] += J[0, j] * f[0] + J[1, j] * f[1] + J[2, j] * f[2]
+
+
+def _approach(path: Any, speed: float, ts: float, state: Any, i: int, x_d: Any, x_r: Any,
+              v_r: Any) -> None:
+    """The reference x_r [m] and its velocity v_r [m/s] (3,) of a bounded-speed approach.
+
+    path (8,): the start x_s (the tip at reset), the unit direction u toward x_d, the
+    length L [m] and the speed scale c = L / |n . (x_d - x_s)| (1 for a path along the wall);
+    state[i] the distance s [m] covered, advanced by c speed Ts up to L: x_r = x_s + s u,
+    v_r = c speed u while s < L, so the reference nears the wall at ``speed``.
+    speed = 0: x_r = x_d, v_r = 0 at once.
+    """
+    length = path[6]
+    rate = speed * path[7]
+    s = state[i]
+    moving = False
+    if speed > 0.0:
+        if s < length:
+            s = min(s + rate * ts, length)
+            state[i] = s
+        moving = s < length
+    for m in range(3):
+        x_r[m] = path[m] + s * path[3 + m] if speed > 0.0 else x_d[m]
+        v_r[m] = rate * path[3 + m] if moving else 0.0
+
+
+def set_path(path: FloatArray, start: FloatArray, x_d: FloatArray, normal: FloatArray) -> None:
+    """Fill the (8,) path of `_approach`: from ``start`` to ``x_d`` [m] (normal: unit (3,))."""
+    d = np.asarray(x_d, dtype=float) - np.asarray(start, dtype=float)
+    length = float(np.linalg.norm(d))
+    across = abs(float(np.dot(normal, d)))
+    path[:3] = start
+    path[3:6] = d / length if length > 0 else 0.0
+    path[6] = length
+    path[7] = length / across if across > 1e-3 * length else 1.0
+
+
+def path_at(x_d: FloatArray, normal: FloatArray) -> FloatArray:
+    """The (8,) path of `_approach` that stays at ``x_d`` [m] (until a reset sets it)."""
+    path = np.zeros(8)
+    set_path(path, x_d, x_d, normal)
+    return path
 
 
 def _add_null_space(J: Any, q: Any, q_d: Any, v: Any, kq: Any, dq: Any, damping: float,

@@ -22,7 +22,7 @@ else:  # pragma: no cover
     pass
 from pegasus.scenario.definition import Scenario
 from pegasus.scenario.parsing import _choice, _positive
-from pegasus.scenario.sections import CONTROLLERS, MODES, ControllerSpec
+from pegasus.scenario.sections import CONTROLLERS, MODES
 
 FloatArray = NDArray[np.float64]
 
@@ -204,7 +204,9 @@ def build(
             velocity_bandwidth=cs.velocity_bandwidth_rad_s,
         )
     elif kind in ("impedance", "admittance", "parallel"):
-        ctrl = _task_space_controller(kind, cs, robot, q_d, model_wall, ref.force_N, md)
+        from pegasus.scenario.task_space import task_space_controller
+
+        ctrl = task_space_controller(kind, cs, robot, q_d, q0, Ts, model_wall, ref.force_N, md)
     else:
         ctrl = PDGravityController(
             robot,
@@ -248,33 +250,3 @@ def build(
         w2,
         w0,
     )
-
-
-def _task_space_controller(kind: str, cs: ControllerSpec, robot: Any, q_d: FloatArray,
-                           wall: Any, force: float, mode: str) -> Any:
-    """The impedance, admittance or parallel baseline of ``cs`` (gains in its keys)."""
-    common: dict[str, Any] = dict(posture_stiffness=cs.posture_stiffness_N_m_rad,
-                                  posture_damping=cs.posture_damping_N_m_s_rad, mode=mode,
-                                  velocity_bandwidth=cs.velocity_bandwidth_rad_s)
-    if kind == "impedance":
-        from pegasus.control.impedance import ImpedanceController
-
-        return ImpedanceController(
-            robot, q_d, wall.n, stiffness_normal=cs.impedance_stiffness_normal_N_m,
-            stiffness_tangent=cs.impedance_stiffness_tangent_N_m,
-            damping_normal=cs.impedance_damping_normal_N_s_m,
-            damping_tangent=cs.impedance_damping_tangent_N_s_m, force_ref=force, **common)
-    if kind == "admittance":
-        from pegasus.control.admittance import AdmittanceController
-
-        return AdmittanceController(
-            robot, q_d, wall.n, mass=cs.admittance_mass_kg, damping=cs.admittance_damping_N_s_m,
-            stiffness=cs.admittance_stiffness_N_m, force_ref=force,
-            inner_stiffness=cs.admittance_inner_stiffness_N_m,
-            inner_damping=cs.admittance_inner_damping_N_s_m, **common)
-    from pegasus.control.parallel import ParallelForcePositionController
-
-    return ParallelForcePositionController(
-        robot, q_d, wall.n, position_stiffness=cs.parallel_stiffness_N_m,
-        damping=cs.parallel_damping_N_s_m, force_ref=force, force_gain=cs.parallel_force_gain,
-        force_integral_gain=cs.parallel_force_integral_gain_1_s, **common)

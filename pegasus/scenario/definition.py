@@ -33,6 +33,7 @@ from pegasus.scenario.sections import (
     CONTROLLERS,
     MODES,
     TASK_SPACE_GAINS,
+    TASK_SPACE_POSITIVE,
     ControllerSpec,
     DisturbanceSpec,
     FrictionSpec,
@@ -251,14 +252,14 @@ class Scenario:
         for key in TASK_SPACE_GAINS:
             value = getattr(c, key)
             checks.append(functools.partial(
-                _require, math.isfinite(value) and value >= 0,
+                _require, value is None or (math.isfinite(value) and value >= 0),
                 f"controller.{key} must be a finite number >= 0, got {value!r} (a gain of "
                 "the impedance/admittance/parallel baselines; the unit is in the key)"))
-        for key in ("admittance_mass_kg", "admittance_damping_N_s_m",
-                    "admittance_inner_stiffness_N_m"):
+        for key in TASK_SPACE_POSITIVE:
+            value = getattr(c, key)
             checks.append(functools.partial(
-                _require, getattr(c, key) > 0,
-                f"controller.{key} must be > 0, got {getattr(c, key)!r}"))
+                _require, value is None or not value <= 0,
+                f"controller.{key} must be > 0, got {value!r}"))
         checks += [
             functools.partial(_require, w.damping_N_s_m >= 0,
                               "wall.damping_N_s_m must be >= 0 N s/m"),

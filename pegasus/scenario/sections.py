@@ -35,15 +35,26 @@ __all__ = [
 ]
 
 
-#: the task-space baselines' gain keys of [controller] (each >= 0; unit in the name)
+#: the task-space baselines' gain keys of [controller] (each >= 0 or unset; unit in the name)
 TASK_SPACE_GAINS = (
     "impedance_stiffness_normal_N_m", "impedance_stiffness_tangent_N_m",
-    "impedance_damping_normal_N_s_m", "impedance_damping_tangent_N_s_m", "admittance_mass_kg",
-    "admittance_damping_N_s_m", "admittance_stiffness_N_m", "admittance_inner_stiffness_N_m",
-    "admittance_inner_damping_N_s_m", "parallel_stiffness_N_m", "parallel_damping_N_s_m",
-    "parallel_force_gain", "parallel_force_integral_gain_1_s", "posture_stiffness_N_m_rad",
+    "impedance_damping_normal_N_s_m", "impedance_damping_tangent_N_s_m",
+    "impedance_bandwidth_rad_s", "impedance_damping_ratio", "impedance_approach_speed_m_s",
+    "impedance_force_ramp_s",
+    "admittance_mass_kg", "admittance_damping_N_s_m", "admittance_stiffness_N_m",
+    "admittance_inner_stiffness_N_m", "admittance_inner_damping_N_s_m",
+    "admittance_inner_bandwidth_rad_s", "admittance_inner_damping_ratio",
+    "parallel_stiffness_N_m", "parallel_damping_N_s_m", "parallel_bandwidth_rad_s",
+    "parallel_damping_ratio", "parallel_approach_speed_m_s", "parallel_force_ramp_s",
+    "parallel_force_gain",
+    "parallel_force_integral_gain_1_s", "posture_stiffness_N_m_rad",
     "posture_damping_N_m_s_rad",
 )
+#: of those, the keys that must be > 0 when set
+TASK_SPACE_POSITIVE = ("impedance_bandwidth_rad_s", "impedance_force_ramp_s",
+                       "parallel_force_ramp_s", "admittance_mass_kg",
+                       "admittance_damping_N_s_m", "admittance_inner_stiffness_N_m",
+                       "admittance_inner_bandwidth_rad_s", "parallel_bandwidth_rad_s")
 CONTROLLERS = ("smc-hinf", "smc", "computed-torque", "pd", "impedance", "admittance", "parallel")
 MODES = ("output", "full")
 
@@ -147,17 +158,30 @@ class ControllerSpec:
     ct_kd: tuple[float, ...] = (47.0, 39.0, 39.0)
     model_stiffness_scale: float = 1.0
     model_wall_offset_m: float = 0.0
-    impedance_stiffness_normal_N_m: float = 1000.0
-    impedance_stiffness_tangent_N_m: float = 1000.0
-    impedance_damping_normal_N_s_m: float = 60.0
-    impedance_damping_tangent_N_s_m: float = 60.0
+    # the task-space baselines: a stiffness or damping in N/m, N s/m, when set, takes
+    # precedence over the bandwidth and damping ratio on the apparent mass at q_d
+    # (pegasus.control.cartesian_gains; README "The contact baselines ...")
+    impedance_stiffness_normal_N_m: float | None = None
+    impedance_stiffness_tangent_N_m: float | None = None
+    impedance_damping_normal_N_s_m: float | None = None
+    impedance_damping_tangent_N_s_m: float | None = None
+    impedance_bandwidth_rad_s: float = 30.0
+    impedance_damping_ratio: float = 1.0
+    impedance_approach_speed_m_s: float = 0.05
+    impedance_force_ramp_s: float = 0.05
     admittance_mass_kg: float = 1.0
     admittance_damping_N_s_m: float = 500.0
     admittance_stiffness_N_m: float = 0.0
-    admittance_inner_stiffness_N_m: float = 3000.0
-    admittance_inner_damping_N_s_m: float = 40.0
-    parallel_stiffness_N_m: float = 1000.0
-    parallel_damping_N_s_m: float = 60.0
+    admittance_inner_stiffness_N_m: float | None = None
+    admittance_inner_damping_N_s_m: float | None = None
+    admittance_inner_bandwidth_rad_s: float = 30.0
+    admittance_inner_damping_ratio: float = 1.0
+    parallel_stiffness_N_m: float | None = None
+    parallel_damping_N_s_m: float | None = None
+    parallel_bandwidth_rad_s: float = 30.0
+    parallel_damping_ratio: float = 1.0
+    parallel_approach_speed_m_s: float = 0.05
+    parallel_force_ramp_s: float = 0.05
     parallel_force_gain: float = 0.2
     parallel_force_integral_gain_1_s: float = 5.0
     posture_stiffness_N_m_rad: float = 2.0
