@@ -143,6 +143,10 @@ class CacheWarning(PegasusWarning):
     """The code cache was refused (not private to the user) or a corrupted entry was rebuilt."""
 
 
+class SampledDampingWarning(PegasusWarning):
+    """A Cartesian damping beyond the sampled limit at the initial posture (not at q_d)."""
+
+
 class SensorError(ParameterError):
     """A sensor model's parameter is invalid; ``key`` names it (its scenario file key).
 

@@ -7,6 +7,7 @@ along the joint) against their analytic responses, the paper scenario with each,
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -223,36 +224,62 @@ def test_impedance_approach_meets_the_wall_at_the_approach_speed(slider: RobotMo
     assert abs(r.contact_force[-1] - F_D) < 0.01 * F_D
 
 
+def _sampled_damping_modulus(b: float, mode: str, pole: float) -> float:
+    """Largest |z| of the held damping loop with b = Ts D / m (cartesian_gains' derivation).
+
+    Full state: z = 1 - b. Output feedback (v_k = p v_{k-1} + (1 - p)(x_k - x_{k-1}) / Ts):
+    (z - 1)(z - p) + b (1 - p)(z + 1) / 2 = 0.
+    """
+    if mode == "full":
+        return abs(1.0 - b)
+    beta = b * (1 - pole) / 2
+    return float(np.max(np.abs(np.roots([1.0, -(1 + pole - beta), pole + beta]))))
+
+
 @pytest.mark.parametrize("mode", ["full", "output"])
 def test_sampled_damping_limit_is_two_mass_over_ts(slider: RobotModel, mode: str) -> None:
-    """Held damping -D xdot_k on a mass m: xdot_{k+1} = (1 - Ts D / m) xdot_k.
+    """Held damping -D xdot_k on a mass m is stable iff b = Ts D / m < 2, in both modes.
 
-    Stable iff D < 2 m / Ts (4000 N s/m at 1 kHz on 2 kg), in full state and with the
-    filtered difference of output feedback alike (cartesian_gains' derivation): at 0.95 of
-    the limit the speed decays, at 1.05 it grows by 1.1 per sample until SimulationDiverged.
+    2 m / Ts = 4000 N s/m at 1 kHz on 2 kg. At b = 0.95 x 2 the speed decays at the
+    predicted modulus (full state |1 - b| = 0.9 per sample; output feedback, filter pole
+    p = exp(-300 Ts), 0.9935), at b = 1.05 x 2 it grows (1.1; 1.0065) until
+    SimulationDiverged (speed above 1e3 m/s). The decay is checked against rho^N within a
+    factor 3 (the filter's start transient, and the envelope's phase at the last sample).
     """
     from pegasus.control.cartesian_gains import sampled_damping_number
     from pegasus.errors import SimulationDiverged
 
-    rate, limit = 1e3, 2 * MASS * 1e3
+    rate, limit, v0 = 1e3, 2 * MASS * 1e3, 0.2
+    pole = math.exp(-300.0 / rate)
     assert sampled_damping_number(slider, [0.0], limit * np.eye(3), 1 / rate) == \
         pytest.approx(2.0, rel=1e-12)
 
-    def run(d: float):
+    def run(d: float, duration: float):
         ctrl = ImpedanceController(slider, [-0.3], NORMAL, stiffness_normal=0.0,
                                    stiffness_tangent=0.0, damping_normal=d,
                                    damping_tangent=d, mode=mode)
-        return pegasus.simulate(slider, q0=[-0.3], v0=[0.2], duration=0.5, wall=WALL,
+        return pegasus.simulate(slider, q0=[-0.3], v0=[v0], duration=duration, wall=WALL,
                                 controller=ctrl, control_rate=rate)
 
-    inside = run(0.95 * limit)
-    assert np.max(np.abs(inside.v[inside.t > 0.2])) < 1e-6  # 0.9^200 of 0.2 m/s
+    rho_in = _sampled_damping_modulus(0.95 * 2, mode, pole)
+    rho_out = _sampled_damping_modulus(1.05 * 2, mode, pole)
+    assert rho_in < 1 < rho_out
+    inside = run(0.95 * limit, 0.6)
+    late = inside.t > 0.5
+    bound = v0 * rho_in ** (0.5 * rate)
+    assert bound / 3 < np.max(np.abs(inside.v[late])) < 3 * bound
+    n_div = math.log(1e3 / v0) / math.log(rho_out)  # samples to reach max_speed
     with pytest.raises(SimulationDiverged):
-        run(1.05 * limit)
+        run(1.05 * limit, 1.5 * n_div / rate)
 
 
 def test_scenario_damping_beyond_the_sampled_limit_names_the_key() -> None:
-    """60 N s/m on the Pegasus at 250 Hz: Ts J M^-1 J^T D = 5.3 at Table 2's start."""
+    """60 N s/m on the Pegasus: max eig(Ts J M^-1 J^T D) = 60 Ts lambda_max.
+
+    lambda_max = 13.1 1/kg at q_d, 22.0 at Table 2's start: at 250 Hz 3.1 at q_d (an
+    error), at 500 Hz 1.6 at q_d but 2.6 at the start (a warning), at 1 kHz 1.3 (fine).
+    """
+    from pegasus.errors import SampledDampingWarning
     from pegasus.scenario import build
 
     sc = pegasus.paper_scenario().replace(**{
@@ -260,8 +287,12 @@ def test_scenario_damping_beyond_the_sampled_limit_names_the_key() -> None:
         "controller.impedance_damping_tangent_N_s_m": 60.0})
     with pytest.raises(ScenarioError, match="controller.impedance_damping_normal_N_s_m = 60"):
         build(sc, controller="impedance")
-    ok = sc.replace(**{"simulation.control_rate_hz": 1000.0})  # 1.3 < 2 at 1 kHz
-    assert build(ok, controller="impedance").controller.gains.damping[0, 0] == 60.0
+    with pytest.warns(SampledDampingWarning, match="at the initial posture"):
+        build(sc.replace(**{"simulation.control_rate_hz": 500.0}), controller="impedance")
+    ok = sc.replace(**{"simulation.control_rate_hz": 1000.0})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SampledDampingWarning)
+        assert build(ok, controller="impedance").controller.gains.damping[0, 0] == 60.0
 
 
 @pytest.mark.parametrize("key,value", [
@@ -285,21 +316,33 @@ def test_half_a_raw_pair_is_a_scenario_error() -> None:
 
 
 def test_bandwidth_gains_are_the_apparent_mass_design() -> None:
-    """By default K = w^2 Lambda(q_d), D = 2 zeta w Lambda(q_d); N/m keys take precedence."""
-    from pegasus.control.cartesian_gains import apparent_mass
+    """By default K = w^2 Lambda(q_d), D = 2 zeta w Lambda(q_d) (decoupled along n).
+
+    N/m keys take precedence; a ratio on a raw K gives Lambda^-1 D the eigenvalues
+    2 zeta sqrt(K / Lambda_i) before the decoupling.
+    """
+    from pegasus.control.cartesian_gains import apparent_mass, damping_for_ratio, decouple
     from pegasus.scenario import build
 
     s = build(pegasus.paper_scenario(), controller="parallel")
     lam = apparent_mass(s.robot, s.q_d)
     c = s.scenario.controller
     w, z = c.parallel_bandwidth_rad_s, c.parallel_damping_ratio
-    np.testing.assert_allclose(s.controller.gains.stiffness, w**2 * lam, rtol=1e-12)
-    np.testing.assert_allclose(s.controller.gains.damping, 2 * z * w * lam, rtol=1e-9)
+    n = s.wall.n
+    np.testing.assert_allclose(s.controller.gains.stiffness, decouple(w**2 * lam, n),
+                               rtol=1e-12)
+    np.testing.assert_allclose(s.controller.gains.damping, decouple(2 * z * w * lam, n),
+                               rtol=1e-9)
+    assert n @ s.controller.gains.stiffness @ n == pytest.approx(w**2 * (n @ lam @ n))
+    t = np.cross(n, [0.0, 1.0, 0.0])
+    assert abs(t @ s.controller.gains.stiffness @ n) < 1e-9  # no normal-tangent coupling
     raw = build(pegasus.paper_scenario().replace(
         **{"controller.parallel_stiffness_N_m": 700.0}), controller="parallel")
     np.testing.assert_allclose(raw.controller.gains.stiffness, 700.0 * np.eye(3), atol=1e-12)
     # the damping ratio on that K: Lambda^-1 D has eigenvalues 2 zeta sqrt(K / Lambda_i)
-    ev = np.sort(np.real(np.linalg.eigvals(np.linalg.inv(lam) @ raw.controller.gains.damping)))
+    d_ratio = damping_for_ratio(lam, 700.0 * np.eye(3), z)
+    np.testing.assert_allclose(raw.controller.gains.damping, decouple(d_ratio, n), rtol=1e-9)
+    ev = np.sort(np.real(np.linalg.eigvals(np.linalg.inv(lam) @ d_ratio)))
     ev_k = np.sort(np.linalg.eigvalsh(np.linalg.inv(lam)))
     np.testing.assert_allclose(ev, 2 * z * np.sqrt(700.0 * ev_k), rtol=1e-9)
 

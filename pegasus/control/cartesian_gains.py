@@ -12,7 +12,8 @@ in world axes. Two ways to give them:
   diagonalisation of Albu-Schaeffer et al., 2003), which is D = 2 zeta omega Lambda for that K:
   every direction of the tip is then the same second-order system s^2 + 2 zeta omega s +
   omega^2 however light or heavy the arm is along it. A raw K with a ratio gets the same D
-  formula.
+  formula. The scenario builder then drops the normal-tangential coupling of K and D
+  (`decouple`), so a force along the wall normal deflects the tip along the normal only.
 
 The sampled limit. The law is computed once per sample and held (zero-order hold) for Ts.
 Over one sample the tip obeys xddot = Lambda^-1 f, so with the damping alone
@@ -52,7 +53,7 @@ FloatArray = NDArray[np.float64]
 SAMPLED_DAMPING_LIMIT = 2.0
 
 __all__ = ["SAMPLED_DAMPING_LIMIT", "CartesianGains", "apparent_mass", "damping_for_ratio",
-           "design", "inverse_apparent_mass", "sampled_damping_number"]
+           "decouple", "design", "inverse_apparent_mass", "sampled_damping_number"]
 
 
 def _frozen(a: ArrayLike, name: str) -> FloatArray:
@@ -136,7 +137,25 @@ def damping_for_ratio(mass: FloatArray, stiffness: FloatArray, ratio: float) -> 
     return np.array(2.0 * ratio * s @ _sqrtm(s_inv @ stiffness @ s_inv) @ s)
 
 
-def design(robot: Any, q_d: ArrayLike, bandwidth: float, ratio: float) -> CartesianGains:
+def decouple(matrix: ArrayLike, normal: ArrayLike) -> FloatArray:
+    """P_n A P_n + P_t A P_t: ``matrix`` (3, 3) without its normal-tangential coupling.
+
+    P_n = n n^T, P_t = I - n n^T (n the unit wall normal). A stiffness built on the apparent
+    mass couples the normal and tangential directions; in contact the normal spring carries
+    a force (the admittance's inner loop carries all of F_d), and the coupling would turn it
+    into a tangential error (44 mm on the Pegasus at the 25 N of the paper run). The
+    compression of a positive semi-definite matrix is positive semi-definite.
+    """
+    n = np.asarray(normal, dtype=float).reshape(3)
+    n = n / np.linalg.norm(n)
+    pn = np.outer(n, n)
+    pt = np.eye(3) - pn
+    a = np.asarray(matrix, dtype=float)
+    return np.array(pn @ a @ pn + pt @ a @ pt)
+
+
+def design(robot: Any, q_d: ArrayLike, bandwidth: float, ratio: float,
+           normal: ArrayLike | None = None) -> CartesianGains:
     """K = omega^2 Lambda(q_d), D = 2 zeta omega Lambda(q_d) (module docstring).
 
     Args:
@@ -144,9 +163,13 @@ def design(robot: Any, q_d: ArrayLike, bandwidth: float, ratio: float) -> Cartes
         q_d: the set point [rad], (n,).
         bandwidth: omega [rad/s] > 0.
         ratio: zeta [-] >= 0.
+        normal: the wall normal (3,): if given, K and D are `decouple`d along it.
     """
     lam = apparent_mass(robot, q_d)
-    return CartesianGains(bandwidth**2 * lam, 2.0 * ratio * bandwidth * lam)
+    K, D = bandwidth**2 * lam, 2.0 * ratio * bandwidth * lam
+    if normal is not None:
+        K, D = decouple(K, normal), decouple(D, normal)
+    return CartesianGains(K, D)
 
 
 def sampled_damping_number(robot: Any, q: ArrayLike, damping: ArrayLike,

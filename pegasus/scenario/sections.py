@@ -182,7 +182,7 @@ class ControllerSpec:
     parallel_damping_ratio: float = 1.0
     parallel_approach_speed_m_s: float = 0.05
     parallel_force_ramp_s: float = 0.05
-    parallel_force_gain: float = 0.2
+    parallel_force_gain: float = 0.0
     parallel_force_integral_gain_1_s: float = 5.0
     posture_stiffness_N_m_rad: float = 2.0
     posture_damping_N_m_s_rad: float = 0.5

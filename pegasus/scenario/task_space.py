@@ -9,22 +9,26 @@ its ``[controller]`` keys with this precedence:
   ``*_bandwidth_rad_s`` and Lambda(q_d) the arm's apparent mass at the set point;
 * damping: the N s/m key(s) when set, else D = 2 zeta Lambda^1/2 (Lambda^-1/2 K
   Lambda^-1/2)^1/2 Lambda^1/2 with zeta the law's ``*_damping_ratio`` (2 zeta omega Lambda
-  for the bandwidth's K).
+  for the bandwidth's K);
+* both without their coupling between the wall normal and the tangent plane
+  (`cartesian_gains.decouple`; raw split gains have none).
 
-Then the sampled damping is checked at the initial posture and at q_d:
-max eig(Ts Lambda^-1(q) D) >= 2 diverges (`cartesian_gains.SAMPLED_DAMPING_LIMIT`), and is a
-`ScenarioError` naming the key and the largest damping the rate allows.
+Then the sampled damping is checked at q_d and at the initial posture:
+max eig(Ts Lambda^-1(q) D) >= 2 diverges there (`cartesian_gains.SAMPLED_DAMPING_LIMIT`): a
+`ScenarioError` at q_d, a `SampledDampingWarning` at the initial posture only, each naming
+the key and the factor that brings the damping inside the limit.
 """
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from pegasus.control import cartesian_gains as cg
-from pegasus.errors import ParameterError, ScenarioError
+from pegasus.errors import ParameterError, SampledDampingWarning, ScenarioError
 from pegasus.scenario.sections import ControllerSpec
 
 FloatArray = NDArray[np.float64]
@@ -95,22 +99,31 @@ def task_space_gains(kind: str, cs: ControllerSpec, robot: Any, q_d: FloatArray,
         D = d_raw[0] * nn + d_raw[-1] * tt
         d_name = " and ".join(f"controller.{k} = {v:g} N s/m"
                               for k, v in zip(d_keys, d_raw, strict=True))
-    return cg.CartesianGains(K, D), d_name
+    return cg.CartesianGains(cg.decouple(K, normal), cg.decouple(D, normal)), d_name
 
 
-def check_sampled_damping(robot: Any, gains: cg.CartesianGains, d_name: str,
-                          postures: dict[str, FloatArray], sample_time: float) -> None:
-    """A `ScenarioError` if max eig(Ts Lambda^-1 D) >= 2 at one of ``postures`` [rad]."""
-    for where, q in postures.items():
+def check_sampled_damping(robot: Any, gains: cg.CartesianGains, d_name: str, q0: FloatArray,
+                          q_d: FloatArray, sample_time: float) -> None:
+    """Refuse a damping with max eig(Ts Lambda^-1 D) >= 2 at q_d, warn at q0 only.
+
+    At q_d the arm stays, so the loop diverges there: a `ScenarioError`. At the initial
+    posture alone the loop is unstable only while the arm is near it (the old 60 N s/m
+    defaults survived Table 2's start at 500 Hz, 2.6 there, by leaving it within a few
+    samples): a `SampledDampingWarning`.
+    """
+    for where, q in (("q_d", q_d), ("the initial posture", q0)):
         number = cg.sampled_damping_number(robot, q, gains.damping, sample_time)
-        if number >= cg.SAMPLED_DAMPING_LIMIT:
-            scale = cg.SAMPLED_DAMPING_LIMIT / number
-            raise ScenarioError(
-                f"{d_name} is beyond the sampled damping limit at {1 / sample_time:g} Hz: "
-                f"max eig(Ts J M^-1 J^T D) = {number:.3g} >= 2 at {where} (the tip is that "
-                f"light there), so the loop diverges; scale the damping below {scale:.3g} "
-                "times this value, or lower the bandwidth or the ratio, or raise "
-                "simulation.control_rate_hz")
+        if number < cg.SAMPLED_DAMPING_LIMIT:
+            continue
+        message = (
+            f"{d_name} is beyond the sampled damping limit at {1 / sample_time:g} Hz: "
+            f"max eig(Ts J M^-1 J^T D) = {number:.3g} >= 2 at {where} (the tip is that light "
+            f"there), where the loop diverges; scale the damping below "
+            f"{cg.SAMPLED_DAMPING_LIMIT / number:.3g} times this value, or lower the "
+            "bandwidth or the ratio, or raise simulation.control_rate_hz")
+        if where == "q_d":
+            raise ScenarioError(message)
+        warnings.warn(message, SampledDampingWarning, stacklevel=3)
 
 
 def task_space_controller(kind: str, cs: ControllerSpec, robot: Any, q_d: FloatArray,
@@ -131,12 +144,11 @@ def task_space_controller(kind: str, cs: ControllerSpec, robot: Any, q_d: FloatA
 
     Raises:
         ScenarioError: half of a raw gain pair, a singular q_d with a bandwidth, a damping
-            beyond the sampled limit.
+            beyond the sampled limit at q_d.
     """
     normal = np.asarray(wall.n, dtype=float)
     gains, d_name = task_space_gains(kind, cs, robot, q_d, normal)
-    check_sampled_damping(robot, gains, d_name, {"the initial posture": q0, "q_d": q_d},
-                          sample_time)
+    check_sampled_damping(robot, gains, d_name, q0, q_d, sample_time)
     common: dict[str, Any] = dict(gains=gains, posture_stiffness=cs.posture_stiffness_N_m_rad,
                                   posture_damping=cs.posture_damping_N_m_s_rad, mode=mode,
                                   velocity_bandwidth=cs.velocity_bandwidth_rad_s)
