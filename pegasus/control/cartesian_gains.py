@@ -208,13 +208,13 @@ def resolve(law: str, normal: FloatArray, gains: CartesianGains | None,
     if missing:
         raise ParameterError(f"{law}: {', '.join(missing)} missing (or give gains=)")
     for key, value in given.items():
-        v = float(value)  # type: ignore[arg-type]
+        v = float(value)
         if not np.isfinite(v) or v < 0:
             raise ParameterError(f"{law} {key} must be a finite number >= 0, got {value!r}")
     if "stiffness" in given:
-        return CartesianGains.isotropic(float(given["stiffness"]),  # type: ignore[arg-type]
-                                        float(given["damping"]))  # type: ignore[arg-type]
-    return CartesianGains.split(normal, *(float(given[k]) for k in (  # type: ignore[arg-type]
+        return CartesianGains.isotropic(float(given["stiffness"]),
+                                        float(given["damping"]))
+    return CartesianGains.split(normal, *(float(given[k]) for k in (
         "stiffness_normal", "stiffness_tangent", "damping_normal", "damping_tangent")))
 
 
