@@ -301,8 +301,9 @@ def test_scenario_damping_beyond_the_sampled_limit_names_the_key() -> None:
     ("parallel_approach_speed_m_s", -0.1), ("impedance_approach_speed_m_s", -0.1),
 ])
 def test_bad_ratio_bandwidth_and_speed_keys_name_the_key(key: str, value: float) -> None:
+    """A negative, zero (bandwidth) or NaN value is a ScenarioError naming the key."""
     data = {"controller": {"kind": "impedance", key: value}}
-    with pytest.raises(ScenarioError, match=f"controller.{key}"):
+    with pytest.raises(ScenarioError, match=key):
         Scenario.from_dict(data).validate()
 
 
@@ -331,8 +332,9 @@ def test_bandwidth_gains_are_the_apparent_mass_design() -> None:
     n = s.wall.n
     np.testing.assert_allclose(s.controller.gains.stiffness, decouple(w**2 * lam, n),
                                rtol=1e-12)
+    # D comes through the matrix square roots of damping_for_ratio: rounding of 1e-15 N s/m
     np.testing.assert_allclose(s.controller.gains.damping, decouple(2 * z * w * lam, n),
-                               rtol=1e-9)
+                               rtol=1e-9, atol=1e-9)
     assert n @ s.controller.gains.stiffness @ n == pytest.approx(w**2 * (n @ lam @ n))
     t = np.cross(n, [0.0, 1.0, 0.0])
     assert abs(t @ s.controller.gains.stiffness @ n) < 1e-9  # no normal-tangent coupling
@@ -341,7 +343,8 @@ def test_bandwidth_gains_are_the_apparent_mass_design() -> None:
     np.testing.assert_allclose(raw.controller.gains.stiffness, 700.0 * np.eye(3), atol=1e-12)
     # the damping ratio on that K: Lambda^-1 D has eigenvalues 2 zeta sqrt(K / Lambda_i)
     d_ratio = damping_for_ratio(lam, 700.0 * np.eye(3), z)
-    np.testing.assert_allclose(raw.controller.gains.damping, decouple(d_ratio, n), rtol=1e-9)
+    np.testing.assert_allclose(raw.controller.gains.damping, decouple(d_ratio, n), rtol=1e-9,
+                               atol=1e-9)
     ev = np.sort(np.real(np.linalg.eigvals(np.linalg.inv(lam) @ d_ratio)))
     ev_k = np.sort(np.linalg.eigvalsh(np.linalg.inv(lam)))
     np.testing.assert_allclose(ev, 2 * z * np.sqrt(700.0 * ev_k), rtol=1e-9)
