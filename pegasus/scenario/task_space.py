@@ -116,7 +116,7 @@ def check_sampled_damping(robot: Any, gains: cg.CartesianGains, d_name: str, q0:
         if number < cg.SAMPLED_DAMPING_LIMIT:
             continue
         message = (
-            f"{d_name} is beyond the sampled damping limit at {1 / sample_time:g} Hz: "
+            f"{d_name}: beyond the sampled damping limit at {1 / sample_time:g} Hz, "
             f"max eig(Ts J M^-1 J^T D) = {number:.3g} >= 2 at {where} (the tip is that light "
             f"there), where the loop diverges; scale the damping below "
             f"{cg.SAMPLED_DAMPING_LIMIT / number:.3g} times this value, or lower the "
