@@ -993,3 +993,43 @@ def test_simulate_prints_a_hostile_name_escaped(tmp_path, capsys):
     assert main(["simulate", str(sc), "--duration", "0.05"]) == 0
     out = capsys.readouterr().out
     assert "\x1b" not in out and "x\\x1b[2Jy" in out
+
+
+@pytest.mark.slow
+def test_corrupted_or_stale_kernel_file_is_compiled_again(tmp_path):
+    """1: a kernel's numba index or data file that cannot be unpickled (truncated, or naming
+    a type pegasus has moved) is treated as absent: one CacheWarning, the kernel compiled
+    again, its files rewritten, and the next process loads them without a warning."""
+    import shutil
+    import subprocess
+    import sys
+
+    from pegasus.integration import _numba_cache
+
+    src = _numba_cache.kernel_folder()
+    if not any(src.glob("kernels._k_sample_info-*.nbi")):
+        pytest.skip("the kernels are not in this process's disk cache")
+    cache = tmp_path / "cache"
+    dst = cache / src.relative_to(_numba_cache._cache_root())
+    shutil.copytree(src, dst)
+    cache.chmod(0o700)
+    (cache / "numba").chmod(0o700)
+    spoiled = sorted(dst.glob("kernels._k_sample_info-*"))
+    assert spoiled
+    for f in spoiled:
+        f.write_bytes(f.read_bytes()[:20] + b"\x00garbage" * 4)
+    code = ("from pegasus.scenario import paper_scenario, run_scenario\n"
+            "r = run_scenario(paper_scenario(), duration=0.02)\n"
+            "print(r.result.status)\n")
+    env = {**os.environ, "PEGASUS_CACHE_DIR": str(cache),
+           "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+
+    def run() -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                              env=env, cwd=tmp_path, timeout=600)
+
+    first = run()
+    assert first.returncode == 0 and first.stdout.strip() == "ok", first.stderr[-2000:]
+    assert first.stderr.count("could not be loaded") == 1
+    second = run()
+    assert second.returncode == 0 and "could not be loaded" not in second.stderr

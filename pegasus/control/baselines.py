@@ -76,7 +76,7 @@ class PDGravityController(Controller):
 
     def reset(self, measurement: Measurement) -> None:
         """Start the velocity estimate; pack the compiled law (`kernels._k_pd`)."""
-        from pegasus.integration.controller_params import _PdKernel
+        from pegasus.integration.baseline_params import _PdKernel
 
         self._estimator.reset(measurement)
         self._kernel = _PdKernel.pack(self)
@@ -147,7 +147,7 @@ class ComputedTorqueController(Controller):
 
     def reset(self, measurement: Measurement) -> None:
         """Start the estimators; pack the compiled law (`kernels._k_ct`)."""
-        from pegasus.integration.controller_params import _CtKernel
+        from pegasus.integration.baseline_params import _CtKernel
 
         self._estimator.reset(measurement)
         self._kernel = _CtKernel.pack(self)

@@ -77,11 +77,49 @@ class PrivateLocator(_SourceFileBackedLocatorMixin, _CacheLocator):
 
 
 def install() -> None:
-    """Put `PrivateLocator` first in numba's locators (once per process)."""
+    """Put `PrivateLocator` first in numba's locators, loading made tolerant (once per process).
+
+    numba unpickles an index before it compares its stamp, and it lets any error of a data
+    file through (only a missing file is handled): a file truncated by a full disk, or an
+    index that names a type pegasus has since moved, would stop every later run. Inside
+    pegasus' private folder such a file is treated as absent instead: the function is
+    compiled again and its files rewritten, with one `CacheWarning` per process. Files
+    elsewhere keep numba's behaviour.
+    """
     impl: Any = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
     locators = impl._locator_classes
     if PrivateLocator not in locators:
         locators.insert(0, PrivateLocator)
+    cls: Any = caching.IndexDataCacheFile
+    if not getattr(cls._load_index, "_pegasus_tolerant", False):
+        cls._load_index = _tolerant(cls._load_index, {})
+        cls.load = _tolerant(cls.load, None)
+
+
+_WARNED: list[bool] = []
+
+
+def _tolerant(method: Any, absent: Any) -> Any:
+    """``method`` of numba's cache file, returning ``absent`` when a private file is bad."""
+
+    def load(self: Any, *args: Any) -> Any:
+        try:
+            return method(self, *args)
+        except Exception as exc:  # noqa: BLE001 - any unpickling failure: rebuild
+            root = (_cache_root() / "numba").resolve()
+            here = Path(self._cache_path).resolve()
+            if here != root and root not in here.parents:
+                raise
+            if not _WARNED:
+                _WARNED.append(True)
+                warnings.warn(
+                    f"pegasus: a compiled-code file in {here} could not be loaded "
+                    f"({type(exc).__name__}: {exc}); compiling it again", CacheWarning,
+                    stacklevel=2)
+            return absent
+
+    load._pegasus_tolerant = True  # type: ignore[attr-defined]
+    return load
 
 
 #: pegasus' compiled laws outside the kernel files (the task-space baselines, compiled by
@@ -90,20 +128,25 @@ LAW_FILES = ("control/_task_space.py", "control/impedance.py", "control/admittan
              "control/parallel.py")
 
 
+#: files whose definitions are in the compiled code without being kernels: the compile
+#: options (kernel_build.py, not in numba's key), the layouts' constants (frozen into the
+#: code) and the named tuples of the kernels' signatures (a cached entry pickles their
+#: types by module and name, so moving one must invalidate the cache, not break loading it)
+TYPE_FILES = ("integration/kernel_build.py", "integration/layouts.py",
+              "integration/kernel_params.py", "integration/controller_params.py",
+              "integration/baseline_params.py", "control/compiled.py")
+
+
 def kernel_files() -> tuple[Path, ...]:
     """The files of pegasus' compiled code (one cache stamp covers them all).
 
-    The kernels (``integration/kernels*.py``), the compiled task-space laws (`LAW_FILES`),
-    ``integration/kernel_build.py`` (the compile options) and ``integration/layouts.py``
-    (the array layouts' constants): a cached law or sample loop
-    has the code of the kernels it calls in it, so a change to any of these files must make
-    every one of them compile again.
+    The kernels (``integration/kernels*.py``), the compiled task-space laws (`LAW_FILES`)
+    and `TYPE_FILES` (compile options, layouts, the signatures' named tuples): a cached law
+    or sample loop has the code of the kernels it calls in it, so a change to any of these
+    files must make every one of them compile again.
     """
     folder = _PACKAGE / "integration"
-    # kernel_build.py: the compile options (a Python wrapper or not) are not in numba's key
-    # layouts.py: its constants are frozen into the compiled code
-    others = [(_PACKAGE / f).resolve()
-              for f in (*LAW_FILES, "integration/kernel_build.py", "integration/layouts.py")]
+    others = [(_PACKAGE / f).resolve() for f in (*LAW_FILES, *TYPE_FILES)]
     return tuple(sorted([p.resolve() for p in folder.glob("kernels*.py")] + others))
 
 
