@@ -1006,9 +1006,10 @@ def test_corrupted_or_stale_kernel_file_is_compiled_again(tmp_path):
 
     from pegasus.integration import _numba_cache
 
+    from pegasus.scenario import paper_scenario, run_scenario
+
+    run_scenario(paper_scenario(), duration=0.02)  # the kernels are in the disk cache now
     src = _numba_cache.kernel_folder()
-    if not any(src.glob("kernels._k_sample_info-*.nbi")):
-        pytest.skip("the kernels are not in this process's disk cache")
     cache = tmp_path / "cache"
     dst = cache / src.relative_to(_numba_cache._cache_root())
     shutil.copytree(src, dst)
@@ -1021,8 +1022,12 @@ def test_corrupted_or_stale_kernel_file_is_compiled_again(tmp_path):
     code = ("from pegasus.scenario import paper_scenario, run_scenario\n"
             "r = run_scenario(paper_scenario(), duration=0.02)\n"
             "print(r.result.status)\n")
+    import pegasus
+
+    # the pegasus this process imported (the checkout, or an installed wheel): the kernel
+    # folder's name depends on where its files are
     env = {**os.environ, "PEGASUS_CACHE_DIR": str(cache),
-           "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+           "PYTHONPATH": str(Path(pegasus.__file__).resolve().parents[1])}
 
     def run() -> subprocess.CompletedProcess[str]:
         return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
