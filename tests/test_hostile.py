@@ -1005,7 +1005,6 @@ def test_corrupted_or_stale_kernel_file_is_compiled_again(tmp_path):
     import sys
 
     from pegasus.integration import _numba_cache
-
     from pegasus.scenario import paper_scenario, run_scenario
 
     run_scenario(paper_scenario(), duration=0.02)  # the kernels are in the disk cache now
