@@ -44,7 +44,8 @@ FloatArray = NDArray[np.float64]
 
 _KERNEL_DEPS = ("_k_fk", "_k_tip", "_k_tip_jacobian", "_k_bodies", "_k_nle", "_mv_into",
                 "_mm_into", "_mtv_into")
-_HELPERS = ("_task_terms", "_velocity", "_add_jt", "_add_null_space", "_approach")
+_HELPERS = ("_task_terms", "_velocity", "_add_jt", "_add_null_space", "_approach",
+            "_arm_terms", "_apply_wrench", "_normal_force", "_force_reference")
 _PUBLIC = {"task_terms": "_task_terms", "velocity": "_velocity", "add_jt": "_add_jt",
            "add_null_space": "_add_null_space"}  # the names `pegasus.control.task_space` gives
 _COMPILED: dict[str, Any] = {}
@@ -124,6 +125,57 @@ def _approach(path: Any, speed: float, ts: float, state: Any, i: int, x_d: Any, 
     for m in range(3):
         x_r[m] = path[m] + s * path[3 + m] if speed > 0.0 else x_d[m]
         v_r[m] = rate * path[3 + m] if moving else 0.0
+
+
+def _arm_terms(p: Any, sample: Any, state: Any) -> None:
+    """The arm at this sample, for a law whose parameters carry `scratch`'s fields.
+
+    `_task_terms` (tip into p.tip, J into p.J, G into p.g), `_velocity` (joint velocity into
+    p.v, its estimate in state[0:2n]) and the tip velocity xdot = J v [m/s] into p.xdot.
+    """
+    q = sample.q
+    n = q.shape[0]
+    _task_terms(p.plant, q, p.qu, p.zero, p.hu, p.tip, p.Ju, p.J, p.g)
+    _velocity(p.output_mode, p.bandwidth, sample.sample_time, q, sample.v, state, p.v)
+    for m in range(3):
+        acc = 0.0
+        for j in range(n):
+            acc += p.J[m, j] * p.v[j]
+        p.xdot[m] = acc
+
+
+def _apply_wrench(p: Any, q: Any, tau: Any) -> None:
+    """The torque G(q) + J^T p.f + the null-space posture term into tau [N m]."""
+    for i in range(tau.shape[0]):
+        tau[i] = p.g[i]
+    _add_jt(p.J, p.f, tau)
+    _add_null_space(p.J, q, p.q_d, p.v, p.kq, p.dq, p.null_damping, p.A, p.w, p.y, tau)
+
+
+def _normal_force(measured_force: Any, normal: Any) -> float:
+    """The measured force along the model's wall normal [N]: f_meas . n."""
+    F = 0.0
+    for m in range(3):
+        F += measured_force[m] * normal[m]
+    return F
+
+
+def _force_reference(p: Any, state: Any, i: int, ts: float) -> float:
+    """F_r [N], the force feed-forward of a bounded-speed approach (impedance, parallel).
+
+    F_d at once without an approach (p.speed = 0); else the model wall's spring at the
+    reference's depth, k_model n . (wall point - x_r), at most F_d, rising by at most
+    F_d Ts / p.force_ramp per sample from its last value state[i], which it updates.
+    """
+    if p.speed <= 0.0:
+        return p.force_ref
+    depth = 0.0
+    for m in range(3):
+        depth += p.normal[m] * (p.wall_point[m] - p.x_r[m])
+    f_r = min(p.force_ref, max(0.0, p.model_stiffness * depth),
+              state[i] + p.force_ref * ts / p.force_ramp)
+    state[i] = f_r
+    return f_r
 
 
 def set_path(path: FloatArray, start: FloatArray, x_d: FloatArray, normal: FloatArray) -> None:

@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from pegasus.control import _task_space as ts
 from pegasus.control import cartesian_gains as cg
-from pegasus.control._task_space import _add_jt, _add_null_space, _task_terms, _velocity
+from pegasus.control._task_space import _apply_wrench, _arm_terms, _normal_force
 from pegasus.control.base import Measurement
 from pegasus.control.cartesian_gains import CartesianGains
 from pegasus.control.compiled import CompiledController
@@ -81,17 +81,12 @@ class AdmittanceParams(NamedTuple):
 
 def _admittance_law(p: Any, state: Any, sample: Any, tau: Any) -> None:
     """One sample (state: [q_prev, v_hat, e [m], e' [m/s]])."""
-    q = sample.q
-    n = q.shape[0]
-    _task_terms(p.plant, q, p.qu, p.zero, p.hu, p.tip, p.Ju, p.J, p.g)
-    _velocity(p.output_mode, p.bandwidth, sample.sample_time, q, sample.v, state,
-              p.v)
+    n = sample.q.shape[0]
+    _arm_terms(p, sample, state)
     h = sample.sample_time
     e = state[2 * n]
     de = state[2 * n + 1]
-    F = 0.0
-    for m in range(3):
-        F += sample.measured_force[m] * p.normal[m]
+    F = _normal_force(sample.measured_force, p.normal)
     de = ((de + h * (p.force_ref - F - p.stiffness * e) / p.mass)
           / (1.0 + h * p.damping / p.mass + h * h * p.stiffness / p.mass))
     e += de * h
@@ -99,20 +94,11 @@ def _admittance_law(p: Any, state: Any, sample: Any, tau: Any) -> None:
     state[2 * n + 1] = de
     for m in range(3):
         acc = 0.0
-        for j in range(n):
-            acc += p.J[m, j] * p.v[j]
-        p.xdot[m] = acc
-    for m in range(3):
-        acc = 0.0
         for c in range(3):
             acc += (p.K[m, c] * (p.x_0[c] - e * p.normal[c] - p.tip[c])
                     - p.D[m, c] * p.xdot[c])
         p.f[m] = acc
-    for i in range(n):
-        tau[i] = p.g[i]
-    _add_jt(p.J, p.f, tau)
-    _add_null_space(p.J, q, p.q_d, p.v, p.kq, p.dq, p.null_damping, p.A, p.w,
-                    p.y, tau)
+    _apply_wrench(p, sample.q, tau)
 
 
 class AdmittanceController(ts.TaskSpaceController, CompiledController):

@@ -40,13 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from pegasus.control import _task_space as ts
 from pegasus.control import cartesian_gains as cg
-from pegasus.control._task_space import (
-    _add_jt,
-    _add_null_space,
-    _approach,
-    _task_terms,
-    _velocity,
-)
+from pegasus.control._task_space import _apply_wrench, _approach, _arm_terms, _force_reference
 from pegasus.control.base import Measurement
 from pegasus.control.cartesian_gains import CartesianGains
 from pegasus.control.compiled import CompiledController
@@ -94,37 +88,18 @@ class ImpedanceParams(NamedTuple):
 
 def _impedance_law(p: Any, state: Any, sample: Any, tau: Any) -> None:
     """One sample (state: [q_prev, v_hat] of the velocity estimate, s [m] of the approach)."""
-    q = sample.q
-    n = q.shape[0]
-    _task_terms(p.plant, q, p.qu, p.zero, p.hu, p.tip, p.Ju, p.J, p.g)
-    _velocity(p.output_mode, p.bandwidth, sample.sample_time, q, sample.v, state,
-              p.v)
+    n = sample.q.shape[0]
+    _arm_terms(p, sample, state)
     _approach(p.path, p.speed, sample.sample_time, state, 2 * n, p.x_d, p.x_r, p.v_r)
     nv = p.normal
-    f_r = p.force_ref
-    if p.speed > 0.0:
-        depth = 0.0
-        for m in range(3):
-            depth += nv[m] * (p.wall_point[m] - p.x_r[m])
-        f_r = min(p.force_ref, max(0.0, p.model_stiffness * depth),
-                  state[2 * n + 1] + p.force_ref * sample.sample_time / p.force_ramp)
-        state[2 * n + 1] = f_r
-    for m in range(3):
-        acc = 0.0
-        for j in range(n):
-            acc += p.J[m, j] * p.v[j]
-        p.xdot[m] = acc
+    f_r = _force_reference(p, state, 2 * n + 1, sample.sample_time)
     for m in range(3):
         acc = -f_r * nv[m]
         for c in range(3):
             acc += (p.K[m, c] * (p.x_r[c] - p.tip[c])
                     + p.D[m, c] * (p.v_r[c] - p.xdot[c]))
         p.f[m] = acc
-    for i in range(n):
-        tau[i] = p.g[i]
-    _add_jt(p.J, p.f, tau)
-    _add_null_space(p.J, q, p.q_d, p.v, p.kq, p.dq, p.null_damping, p.A, p.w,
-                    p.y, tau)
+    _apply_wrench(p, sample.q, tau)
 
 
 class ImpedanceController(ts.TaskSpaceController, CompiledController):
